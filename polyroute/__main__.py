@@ -1,0 +1,5 @@
+"""``python -m polyroute`` runs the command line."""
+
+from polyroute.cli import main
+
+raise SystemExit(main())
