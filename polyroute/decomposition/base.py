@@ -33,7 +33,9 @@ class ConvexCell:
     label: str = ""
 
     @classmethod
-    def from_points(cls, points_m: np.ndarray, *, is_tunnel: bool = False, label: str = "") -> ConvexCell:
+    def from_points(
+        cls, points_m: np.ndarray, *, is_tunnel: bool = False, label: str = ""
+    ) -> ConvexCell:
         """Build a cell as the convex hull of ``points_m`` (at least 4 non-coplanar points)."""
         hull = ConvexHull(np.asarray(points_m, dtype=float))
         vertices = hull.points[hull.vertices]
@@ -74,8 +76,13 @@ class ConvexCell:
     def with_tunnel(self, is_tunnel: bool) -> ConvexCell:
         """A copy with the tunnel flag set."""
         return ConvexCell(
-            self.vertices_m, self.faces, self.equations, self.centroid_m, self.volume_m3,
-            is_tunnel, self.label,
+            self.vertices_m,
+            self.faces,
+            self.equations,
+            self.centroid_m,
+            self.volume_m3,
+            is_tunnel,
+            self.label,
         )
 
     def transformed(self, T_new_old: np.ndarray) -> ConvexCell:
@@ -84,8 +91,13 @@ class ConvexCell:
         normals = self.equations[:, :3] @ R.T
         offsets = self.equations[:, 3] - normals @ t
         return ConvexCell(
-            self.vertices_m @ R.T + t, self.faces.copy(), np.column_stack([normals, offsets]),
-            R @ self.centroid_m + t, self.volume_m3, self.is_tunnel, self.label,
+            self.vertices_m @ R.T + t,
+            self.faces.copy(),
+            np.column_stack([normals, offsets]),
+            R @ self.centroid_m + t,
+            self.volume_m3,
+            self.is_tunnel,
+            self.label,
         )
 
 
