@@ -65,7 +65,7 @@ class ConvexCell:
         return np.stack([self.vertices_m.min(axis=0), self.vertices_m.max(axis=0)])
 
     def signed_distance_bound(self, points_m: np.ndarray) -> np.ndarray:
-        """Largest half-space value per point: ``<= 0`` inside, a lower bound of the distance outside."""
+        """Largest half-space value per point: ``<= 0`` inside, else a distance lower bound."""
         points = np.atleast_2d(points_m)
         return (points @ self.equations[:, :3].T + self.equations[:, 3]).max(axis=1)
 
