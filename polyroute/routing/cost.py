@@ -1,0 +1,128 @@
+"""The routing cost model of DESIGN.md, made exact.
+
+For the element at 0-based index ``k`` of a sequence of length ``L``::
+
+    extra(k) = 2 * min(k, L - 1 - k)   if the element is a tunnel vertex, else 0
+
+* remove current element ``i``: ``1 + extra_current(i)``
+* insert goal element ``j``: ``1 + extra_goal(j)``
+* replace current ``i`` by goal ``j``: ``1 + extra_current(i) + extra_goal(j)``, or ``0`` when
+  they match
+* ``s_i`` and ``g_j`` match when they are the same vertex; two ``-1`` (outside) match only when the
+  neighbours of ``s_i`` and of ``g_j`` in their own sequences share a vertex.
+
+Everything here is plain Python on tuples; the dynamic programmes live in
+:mod:`polyroute.routing.dp`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+
+from polyroute.sequences import OUTSIDE
+
+
+def tunnel_extra(k: int, length: int) -> int:
+    """Extra cost ``2 * min(k, length - 1 - k)`` of acting on a tunnel element at index ``k``."""
+    return 2 * min(k, length - 1 - k)
+
+
+def element_costs(sequence: Sequence[int], tunnels: Collection[int]) -> list[int]:
+    """Cost ``1 + extra(k)`` of removing (or inserting) each element of ``sequence``."""
+    last = len(sequence) - 1
+    return [
+        1 + 2 * min(k, last - k) if vertex in tunnels else 1 for k, vertex in enumerate(sequence)
+    ]
+
+
+def neighbours(sequence: Sequence[int], k: int) -> frozenset[int]:
+    """The vertices next to index ``k`` in ``sequence`` (one or two of them, none if alone)."""
+    out = []
+    if k > 0:
+        out.append(sequence[k - 1])
+    if k + 1 < len(sequence):
+        out.append(sequence[k + 1])
+    return frozenset(out)
+
+
+def elements_match(current: Sequence[int], i: int, goal: Sequence[int], j: int) -> bool:
+    """Whether ``current[i]`` and ``goal[j]`` match (the outside rule included)."""
+    if current[i] != goal[j]:
+        return False
+    if current[i] != OUTSIDE:
+        return True
+    return not neighbours(current, i).isdisjoint(neighbours(goal, j))
+
+
+def outside_matches(current: Sequence[int], goal: Sequence[int]) -> dict[int, frozenset[int]]:
+    """Map each goal ``-1`` index to the indices of the current ``-1`` it matches."""
+    cur_out = [(i, neighbours(current, i)) for i, v in enumerate(current) if v == OUTSIDE]
+    out: dict[int, frozenset[int]] = {}
+    for j, vertex in enumerate(goal):
+        if vertex == OUTSIDE:
+            near = neighbours(goal, j)
+            out[j] = frozenset(i for i, n_i in cur_out if not n_i.isdisjoint(near))
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class Problem:
+    """One routing instance in one orientation, with its costs precomputed.
+
+    Attributes:
+        current: the current sequence.
+        goal: the goal sequence, in the orientation this problem uses.
+        remove: ``remove[i]`` is the cost of removing ``current[i]``.
+        insert: ``insert[j]`` is the cost of inserting ``goal[j]``.
+        outside: for each ``j`` with ``goal[j] == -1`` the matching ``i`` (see
+            :func:`outside_matches`).
+    """
+
+    current: tuple[int, ...]
+    goal: tuple[int, ...]
+    remove: list[int]
+    insert: list[int]
+    outside: dict[int, frozenset[int]]
+
+    @classmethod
+    def build(
+        cls, current: tuple[int, ...], goal: tuple[int, ...], tunnels: Collection[int]
+    ) -> Problem:
+        """Precompute the costs and the outside matches of ``current -> goal``."""
+        return cls(
+            current,
+            goal,
+            element_costs(current, tunnels),
+            element_costs(goal, tunnels),
+            outside_matches(current, goal),
+        )
+
+    def reversed_goal(self) -> Problem:
+        """The same problem with the goal read back to front (costs are symmetric in ``k``)."""
+        m = len(self.goal)
+        return Problem(
+            self.current,
+            self.goal[::-1],
+            self.remove,
+            self.insert[::-1],
+            {m - 1 - j: rows for j, rows in self.outside.items()},
+        )
+
+    @property
+    def is_unit_cost(self) -> bool:
+        """Whether every action costs 1 (no tunnel element away from the two ends)."""
+        return all(c == 1 for c in self.remove) and all(c == 1 for c in self.insert)
+
+    def matches(self, i: int, j: int) -> bool:
+        """Whether ``current[i]`` matches ``goal[j]``."""
+        vertex = self.goal[j]
+        if vertex == OUTSIDE:
+            return i in self.outside[j]
+        return self.current[i] == vertex
+
+    def replace_cost(self, i: int, j: int) -> int:
+        """Cost of replacing ``current[i]`` by ``goal[j]`` (0 on a match)."""
+        if self.matches(i, j):
+            return 0
+        return self.remove[i] + self.insert[j] - 1

@@ -1,0 +1,291 @@
+"""Dynamic programmes for the routing edit distance, and their backtraces.
+
+Three kernels compute the same matrix ``D`` (``D[i][j]`` is the cheapest way to turn the first
+``i`` current elements into the first ``j`` goal elements), chosen by :mod:`polyroute.routing.plan`:
+
+* :func:`bitparallel` -- unit costs (no tunnel away from the ends): Hyyrö's bit-parallel
+  Levenshtein on Python ints, one column of ``D`` per goal element in a few big-int operations.
+  The match predicate is a bit mask per column, so the outside rule costs nothing extra. The
+  column deltas ``(VP, VN)`` are kept, which is ``2 * n * m`` bits, and ``D[i][j]`` is recovered by
+  popcounts during the backtrace.
+* :func:`python_dp` -- tunnel costs, small inputs: a tight loop over Python lists (numpy's
+  per-call overhead dominates below a few thousand cells).
+* :func:`numpy_dp` -- tunnel costs, large inputs: one numpy pass per row. The dependency on the
+  left neighbour, ``D[i][j] = min(A[j], D[i][j-1] + ins[j])``, is solved in closed form with the
+  prefix sums ``C`` of the insertion costs: ``D[i][j] = C[j] + min_{k<=j}(A[k] - C[k])``, one
+  ``np.minimum.accumulate``.
+
+Backtrace rule (identical for every kernel, since it only reads ``D``): walking back from
+``(n, m)``, take the diagonal (keep or replace) when it is optimal, else remove (up), else insert
+(left). Hence, among the optimal alignments, the one returned defers removals and insertions as
+late as possible when read forwards.
+
+With ``bound`` given, :func:`python_dp` and :func:`numpy_dp` give up (return ``None``) as soon as
+the final cost cannot be below ``bound``: every path through row ``i`` at column ``j`` still needs
+``|(n - i) - (m - j)|`` unit-or-dearer insertions or removals.
+"""
+
+from __future__ import annotations
+
+from operator import add
+from typing import Any
+
+import numpy as np
+
+from polyroute.routing.cost import Problem
+from polyroute.sequences import OUTSIDE
+
+#: One backtrace step: ``(op, i, j, vertex_from, vertex_to, cost)``.
+Step = tuple[str, int | None, int | None, int | None, int | None, int]
+
+#: Rows between two checks of ``bound`` in the row-wise kernels.
+_BOUND_EVERY = 4
+
+
+def column_masks(problem: Problem) -> list[int]:
+    """For each goal index ``j``, the bit mask of the current indices ``i`` that match it."""
+    by_vertex: dict[int, int] = {}
+    for i, vertex in enumerate(problem.current):
+        if vertex != OUTSIDE:
+            by_vertex[vertex] = by_vertex.get(vertex, 0) | (1 << i)
+    masks = []
+    for j, vertex in enumerate(problem.goal):
+        if vertex == OUTSIDE:
+            mask = 0
+            for i in problem.outside[j]:
+                mask |= 1 << i
+            masks.append(mask)
+        else:
+            masks.append(by_vertex.get(vertex, 0))
+    return masks
+
+
+def bitparallel(problem: Problem, *, store: bool) -> tuple[int, Any]:
+    """Unit-cost distance by Hyyrö's bit-parallel algorithm.
+
+    Returns:
+        ``(cost, state)``; ``state`` is ``(masks, vp_columns, vn_columns)`` when ``store`` (for
+        :func:`bitparallel_backtrace`), else ``None``.
+    """
+    n = len(problem.current)
+    full = (1 << n) - 1
+    masks = column_masks(problem)
+    vp, vn = full, 0
+    vps = [vp] if store else None
+    vns = [vn] if store else None
+    for x in masks:
+        x |= vn
+        d0 = ((((x & vp) + vp) ^ vp) | x) & full
+        hp = vn | (full ^ (d0 | vp))
+        hn = d0 & vp
+        hp = ((hp << 1) | 1) & full
+        hn = (hn << 1) & full
+        vp = hn | (full ^ (d0 | hp))
+        vn = hp & d0
+        if store:
+            vps.append(vp)  # type: ignore[union-attr]
+            vns.append(vn)  # type: ignore[union-attr]
+    cost = len(masks) + vp.bit_count() - vn.bit_count()
+    return cost, ((masks, vps, vns) if store else None)
+
+
+def bitparallel_backtrace(problem: Problem, state: Any, cost: int) -> list[Step]:
+    """Backtrace of :func:`bitparallel` (unit costs), in alignment order."""
+    masks, vps, vns = state
+    cur, goal = problem.current, problem.goal
+    i, j, d = len(cur), len(goal), cost
+    steps: list[Step] = []
+    append = steps.append
+    while i and j:
+        if (masks[j - 1] >> (i - 1)) & 1:
+            i -= 1
+            j -= 1
+            append(("keep", i, j, cur[i], goal[j], 0))
+            continue
+        low = (1 << (i - 1)) - 1
+        diag = j - 1 + (vps[j - 1] & low).bit_count() - (vns[j - 1] & low).bit_count()
+        if diag + 1 == d:
+            i -= 1
+            j -= 1
+            append(("replace", i, j, cur[i], goal[j], 1))
+            d = diag
+            continue
+        up = d - ((vps[j] >> (i - 1)) & 1) + ((vns[j] >> (i - 1)) & 1)
+        if up + 1 == d:
+            i -= 1
+            append(("remove", i, None, cur[i], None, 1))
+            d = up
+        else:
+            j -= 1
+            append(("insert", None, j, None, goal[j], 1))
+            d -= 1
+    while i:
+        i -= 1
+        append(("remove", i, None, cur[i], None, 1))
+    while j:
+        j -= 1
+        append(("insert", None, j, None, goal[j], 1))
+    steps.reverse()
+    return steps
+
+
+def _outside_rows(problem: Problem) -> dict[int, set[int]]:
+    rows: dict[int, set[int]] = {}
+    for j, matched in problem.outside.items():
+        for i in matched:
+            rows.setdefault(i, set()).add(j)
+    return rows
+
+
+def _abs_table(n: int, m: int) -> tuple[list[int], int]:
+    """``table[k + zero] == abs(k)`` for ``-(n + m + 1) <= k <= n + m + 1``."""
+    zero = n + m + 1
+    return [abs(k) for k in range(-zero, zero + 1)], zero
+
+
+def python_dp(problem: Problem, *, store: bool, bound: int | None = None) -> tuple[int | None, Any]:
+    """General-cost distance with a tight pure-Python loop (best for small inputs).
+
+    Returns:
+        ``(cost, rows)``: ``rows`` is the full matrix as a list of lists when ``store``; ``cost`` is
+        ``None`` when ``bound`` was given and the cost cannot be below it.
+    """
+    cur, goal, rem, ins = problem.current, problem.goal, problem.remove, problem.insert
+    n, m = len(cur), len(goal)
+    prev = [0]
+    total = 0
+    for c in ins:
+        total += c
+        prev.append(total)
+    rows = [prev] if store else None
+    outside_rows = _outside_rows(problem)
+    if bound is not None:
+        table, zero = _abs_table(n, m)
+    for i in range(n):
+        ci = cur[i]
+        di = rem[i]
+        t = di - 1
+        if ci == OUTSIDE:
+            js = outside_rows.get(i, ())
+            sub = [0 if j in js else c + t for j, c in enumerate(ins)]
+        else:
+            sub = [0 if g == ci else c + t for g, c in zip(goal, ins, strict=True)]
+        x = prev[0] + di
+        row = [x]
+        append = row.append
+        for pd, pu, s, c in zip(prev, prev[1:], sub, ins):  # noqa: B905
+            y = pd + s
+            z = pu + di
+            if z < y:
+                y = z
+            x += c
+            if y < x:
+                x = y
+            append(x)
+        if store:
+            rows.append(row)  # type: ignore[union-attr]
+        prev = row
+        if bound is not None and i % _BOUND_EVERY == _BOUND_EVERY - 1:
+            start = zero - (m - n + i + 1)
+            if min(map(add, row, table[start : start + m + 1])) >= bound:
+                return None, None
+    cost = prev[-1]
+    if bound is not None and cost >= bound:
+        return None, None
+    return cost, rows
+
+
+def numpy_dp(problem: Problem, *, store: bool, bound: int | None = None) -> tuple[int | None, Any]:
+    """General-cost distance, one vectorised numpy pass per row (best for large inputs).
+
+    Returns:
+        ``(cost, matrix)``: ``matrix`` is the ``(n + 1, m + 1)`` array when ``store``; ``cost`` is
+        ``None`` when ``bound`` was given and the cost cannot be below it.
+    """
+    cur, goal = problem.current, problem.goal
+    n, m = len(cur), len(goal)
+    rem = problem.remove
+    worst = sum(rem) + sum(problem.insert)
+    dtype = np.int32 if worst < 2**31 - 1 else np.int64
+    ins = np.asarray(problem.insert, dtype=dtype)
+    goal_arr = np.asarray(goal, dtype=np.int64)
+    prefix = np.zeros(m + 1, dtype=dtype)
+    np.cumsum(ins, out=prefix[1:])
+    prefix_tail = prefix[1:]
+    outside_rows = _outside_rows(problem)
+    matrix = np.empty((n + 1, m + 1), dtype=dtype) if store else None
+    prev = matrix[0] if store else np.empty(m + 1, dtype=dtype)
+    prev[:] = prefix
+    spare = None if store else np.empty(m + 1, dtype=dtype)
+    buf = np.empty(m + 1, dtype=dtype)
+    cand = np.empty(m, dtype=dtype)
+    sub_cache: dict[tuple[int, int], np.ndarray] = {}
+    if bound is not None:
+        offsets = np.arange(m + 1, dtype=np.int64)
+    base = 0
+    for i in range(n):
+        ci = cur[i]
+        di = rem[i]
+        key = (ci, di)
+        sub = sub_cache.get(key) if ci != OUTSIDE else None
+        if sub is None:
+            match = goal_arr == ci
+            if ci == OUTSIDE:
+                match[:] = False
+                match[list(outside_rows.get(i, ()))] = True
+            sub = np.where(match, 0, ins + (di - 1)).astype(dtype, copy=False)
+            if ci != OUTSIDE:
+                sub_cache[key] = sub
+        row = matrix[i + 1] if store else spare
+        np.add(prev[:-1], sub, out=cand)
+        np.add(prev[1:], di, out=buf[1:])
+        np.minimum(cand, buf[1:], out=cand)
+        base += di
+        buf[0] = base
+        np.subtract(cand, prefix_tail, out=buf[1:])
+        np.minimum.accumulate(buf, out=buf)
+        np.add(buf, prefix, out=row)
+        if not store:
+            prev, spare = row, prev
+        else:
+            prev = row
+        if bound is not None and i % _BOUND_EVERY == _BOUND_EVERY - 1:
+            rest = np.abs(offsets - (m - n + i + 1))
+            if int((row + rest).min()) >= bound:
+                return None, None
+    cost = int(prev[-1])
+    if bound is not None and cost >= bound:
+        return None, None
+    return cost, matrix
+
+
+def backtrace(problem: Problem, matrix: Any) -> list[Step]:
+    """Backtrace of :func:`python_dp` or :func:`numpy_dp` (general costs), in alignment order."""
+    cur, goal, rem, ins = problem.current, problem.goal, problem.remove, problem.insert
+    i, j = len(cur), len(goal)
+    steps: list[Step] = []
+    append = steps.append
+    while i or j:
+        here = matrix[i][j]
+        if i and j:
+            if problem.matches(i - 1, j - 1):
+                if matrix[i - 1][j - 1] == here:
+                    i -= 1
+                    j -= 1
+                    append(("keep", i, j, cur[i], goal[j], 0))
+                    continue
+            else:
+                step = rem[i - 1] + ins[j - 1] - 1
+                if matrix[i - 1][j - 1] + step == here:
+                    i -= 1
+                    j -= 1
+                    append(("replace", i, j, cur[i], goal[j], step))
+                    continue
+        if i and matrix[i - 1][j] + rem[i - 1] == here:
+            i -= 1
+            append(("remove", i, None, cur[i], None, rem[i]))
+        else:
+            j -= 1
+            append(("insert", None, j, None, goal[j], ins[j]))
+    steps.reverse()
+    return steps

@@ -1,0 +1,232 @@
+"""Plan the edit actions that re-route a cable from its current to its goal configuration."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol
+
+from polyroute.errors import RoutingError
+from polyroute.routing import dp
+from polyroute.routing.cost import Problem
+from polyroute.sequences import OUTSIDE, as_vertex_sequence, reduce_slack
+
+Op = Literal["keep", "replace", "remove", "insert"]
+
+#: Below this many DP cells (``(n + 1) * (m + 1)``) tunnel costs use the pure-Python kernel, above
+#: it numpy (measured crossover with ``benchmarks/bench_routing.py``: about 50 x 50).
+PYTHON_MAX_CELLS = 2_500
+
+
+class GraphLike(Protocol):
+    """What routing needs from a spatial graph."""
+
+    tunnel_vertices: frozenset[int]
+
+    @property
+    def vertices(self) -> Iterable[int]:
+        """Every vertex of the graph, ``-1`` included."""
+        ...
+
+    def has_vertex(self, vertex: int) -> bool:
+        """Whether ``vertex`` is a vertex of the graph."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class EditAction:
+    """One step of an edit plan.
+
+    Attributes:
+        op: ``"keep"`` (matching elements, no action), ``"replace"``, ``"remove"`` or
+            ``"insert"``.
+        i: index into :attr:`EditPlan.current`, ``None`` for an insertion.
+        j: index into :attr:`EditPlan.goal` (the goal as used), ``None`` for a removal.
+        vertex_from: ``current[i]``, ``None`` for an insertion.
+        vertex_to: ``goal[j]``, ``None`` for a removal.
+        cost: the action's cost (``1 + extra`` terms; 0 for a keep).
+    """
+
+    op: Op
+    i: int | None
+    j: int | None
+    vertex_from: int | None
+    vertex_to: int | None
+    cost: int
+
+
+@dataclass(frozen=True, slots=True)
+class EditPlan:
+    """The cheapest alignment of a current configuration to a goal configuration.
+
+    Attributes:
+        cost: total cost, the sum of the action costs.
+        reversed: whether the goal was matched back to front (undirected cables only).
+        current: the current sequence as used (after slack reduction when requested).
+        goal: the goal sequence as used: after slack reduction, in the orientation used.
+        actions: every alignment step, keeps included, in order of increasing ``i`` and ``j``.
+        directed: whether the cable has a fixed head and tail (the goal was not reversed).
+        tunnels: the tunnel vertices the costs were computed with.
+    """
+
+    cost: int
+    reversed: bool
+    current: tuple[int, ...]
+    goal: tuple[int, ...]
+    actions: tuple[EditAction, ...]
+    directed: bool = False
+    tunnels: frozenset[int] = frozenset()
+
+    @property
+    def edits(self) -> tuple[EditAction, ...]:
+        """The actions that do something (every action but the keeps)."""
+        return tuple(a for a in self.actions if a.op != "keep")
+
+
+def plan_route(
+    current: Any,
+    goal: Any,
+    *,
+    tunnels: Iterable[int] = (),
+    directed: bool = False,
+    reduce_slack: bool = True,
+    graph: GraphLike | None = None,
+) -> EditPlan:
+    """Find the cheapest edit actions that turn ``current`` into ``goal``.
+
+    Args:
+        current: the current configuration: a sequence of ints (``-1`` outside, cells
+            ``0..n-1``) or an object with a ``.vertices`` tuple (a ``Configuration``).
+        goal: the goal configuration, same forms.
+        tunnels: tunnel vertex ids (added to ``graph.tunnel_vertices`` when a graph is given).
+        directed: the cable has a fixed head and tail; otherwise the cheaper of the goal and the
+            reversed goal is used (on a tie, the goal as given).
+        reduce_slack: reduce slack ``x y x -> x`` (and repeats) in both sequences first.
+        graph: optional spatial graph; every vertex must be one of its vertices.
+
+    Returns:
+        The plan; ``plan.actions`` replayed on ``plan.current`` give ``plan.goal``.
+
+    Raises:
+        RoutingError: an entry is not an integer, is NaN or below -1, or is unknown to ``graph``.
+    """
+    problem, tunnel_set = _prepare(current, goal, tunnels, reduce_slack, graph)
+    cost, rev, steps = _solve(problem, directed=directed, backtrace=True)
+    used = problem.reversed_goal() if rev else problem
+    actions = tuple([EditAction(*s) for s in steps])
+    return EditPlan(cost, rev, used.current, used.goal, actions, directed, tunnel_set)
+
+
+def edit_distance(
+    current: Any,
+    goal: Any,
+    *,
+    tunnels: Iterable[int] = (),
+    directed: bool = False,
+    reduce_slack: bool = True,
+    graph: GraphLike | None = None,
+) -> int:
+    """The cost :func:`plan_route` would return, without the backtrace (faster, less memory).
+
+    Arguments and errors are those of :func:`plan_route`.
+    """
+    problem, _ = _prepare(current, goal, tunnels, reduce_slack, graph)
+    return _solve(problem, directed=directed, backtrace=False)[0]
+
+
+def is_unit_cost(
+    current: Any, goal: Any, *, tunnels: Iterable[int] = (), reduce_slack: bool = True
+) -> bool:
+    """Whether every action costs 1: no tunnel element away from the ends of either sequence.
+
+    Then the cost is the plain Levenshtein distance (with the outside rule as the match).
+    """
+    problem, _ = _prepare(current, goal, tunnels, reduce_slack, None)
+    return problem.is_unit_cost
+
+
+def _sequence(value: Any, name: str) -> tuple[int, ...]:
+    vertices = getattr(value, "vertices", value)
+    if vertices is None:
+        raise RoutingError(f"{name} is None; expected a sequence of integer vertices")
+    try:
+        iter(vertices)
+    except TypeError:
+        raise RoutingError(
+            f"{name} must be a sequence of integer vertices (or have a .vertices tuple), "
+            f"got {type(value).__name__}"
+        ) from None
+    return as_vertex_sequence(vertices, name=name)
+
+
+def _prepare(
+    current: Any,
+    goal: Any,
+    tunnels: Iterable[int],
+    slack: bool,
+    graph: GraphLike | None,
+) -> tuple[Problem, frozenset[int]]:
+    cur = _sequence(current, "current")
+    gol = _sequence(goal, "goal")
+    if isinstance(tunnels, int):
+        tunnels = (tunnels,)
+    tunnel_set = frozenset(_sequence(tunnels, "tunnels"))
+    if graph is not None:
+        _check_known(graph, cur, "current")
+        _check_known(graph, gol, "goal")
+        _check_known(graph, tuple(sorted(tunnel_set)), "tunnels")
+        tunnel_set = tunnel_set | frozenset(graph.tunnel_vertices)
+    if slack:
+        cur = reduce_slack(cur)
+        gol = reduce_slack(gol)
+    return Problem.build(cur, gol, tunnel_set), tunnel_set
+
+
+def _check_known(graph: GraphLike, sequence: tuple[int, ...], name: str) -> None:
+    for k, vertex in enumerate(sequence):
+        if not graph.has_vertex(vertex):
+            known = sorted(int(v) for v in graph.vertices)
+            cells = [v for v in known if v != OUTSIDE]
+            if cells and cells == list(range(cells[0], cells[-1] + 1)):
+                valid = f"-1 (outside) and {cells[0]}..{cells[-1]}"
+            else:
+                valid = ", ".join(map(str, known)) or "(none)"
+            raise RoutingError(
+                f"{name}[{k}] = {vertex} is not a vertex of the graph; valid vertices: {valid}"
+            )
+
+
+def _solve(
+    problem: Problem, *, directed: bool, backtrace: bool
+) -> tuple[int, bool, list[dp.Step] | None]:
+    """Cost, orientation and (optionally) backtrace of the best orientation."""
+    if problem.is_unit_cost:
+        cost, state = dp.bitparallel(problem, store=backtrace)
+        rev = False
+        if not directed:
+            problem_r = problem.reversed_goal()
+            cost_r, state_r = dp.bitparallel(problem_r, store=backtrace)
+            if cost_r < cost:
+                problem, cost, state, rev = problem_r, cost_r, state_r, True
+        steps = dp.bitparallel_backtrace(problem, state, cost) if backtrace else None
+        return cost, rev, steps
+    cells = (len(problem.current) + 1) * (len(problem.goal) + 1)
+    kernel = dp.python_dp if cells <= PYTHON_MAX_CELLS else dp.numpy_dp
+    cost_f, matrix = kernel(problem, store=backtrace)
+    assert cost_f is not None  # no bound given  # noqa: S101
+    cost, rev = cost_f, False
+    if not directed:
+        problem_r = problem.reversed_goal()
+        # Small inputs keep both matrices; large ones compute the reversed cost first and only
+        # rebuild its matrix when it wins (memory: one matrix at a time).
+        store_r = backtrace and cells <= PYTHON_MAX_CELLS
+        cost_r, matrix_r = kernel(problem_r, store=store_r, bound=cost_f)
+        if cost_r is not None:
+            problem, cost, rev = problem_r, cost_r, True
+            if backtrace:
+                if matrix_r is None:
+                    matrix = None
+                    _, matrix_r = kernel(problem_r, store=True)
+                matrix = matrix_r
+    steps = dp.backtrace(problem, matrix) if backtrace else None
+    return cost, rev, steps
