@@ -1,0 +1,141 @@
+"""Decomposition stage: the free space of a work cell cut into convex cells.
+
+``decompose(scene, backend=...)`` runs one backend (``layered`` or ``coacd``), caches the result
+on disk (content-addressed, see :mod:`polyroute.decomposition.cache`) and returns the cells in
+the world frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import trimesh
+
+from polyroute.decomposition import cache as _cache
+from polyroute.decomposition.base import ConvexCell, Decomposition
+from polyroute.decomposition.layered import VERSION as LAYERED_VERSION
+from polyroute.decomposition.layered import LayeredOptions, decompose_layered
+from polyroute.decomposition.pieces import PieceOptions, fixture_pieces
+from polyroute.errors import DecompositionError
+from polyroute.progress import ProgressCallback, no_progress
+from polyroute.scene import WorkCell
+
+__all__ = [
+    "BACKENDS",
+    "ConvexCell",
+    "Decomposition",
+    "LayeredOptions",
+    "PieceOptions",
+    "decompose",
+    "free_space_mesh",
+]
+
+Backend = Literal["layered", "coacd"]
+BACKENDS: tuple[str, ...] = ("layered", "coacd")
+
+
+def free_space_mesh(scene: WorkCell) -> trimesh.Trimesh:
+    """Work volume minus the fixtures (manifold boolean), in the board frame."""
+    work = scene.work_box_board()
+    if not scene.fixtures:
+        return work
+    try:
+        return trimesh.boolean.difference(
+            [work, *[f.mesh_board for f in scene.fixtures]], engine="manifold"
+        )
+    except Exception as exc:  # manifold3d raises plain exceptions
+        raise DecompositionError(f"the free-space boolean failed: {exc}") from exc
+
+
+def decompose(
+    scene: WorkCell,
+    *,
+    backend: Backend = "layered",
+    options: object | None = None,
+    pieces: PieceOptions = PieceOptions(),
+    cache: bool = True,
+    cache_dir: str | Path | None = None,
+    progress: ProgressCallback = no_progress,
+) -> Decomposition:
+    """Cut the free space of ``scene`` into convex cells.
+
+    Args:
+        scene: the work cell.
+        backend: ``"layered"`` (exact and fast for 2.5-D boards, the default) or ``"coacd"``
+            (CoACD on the free-space mesh, refined until no cell straddles a fixture).
+        options: the backend's options dataclass (``LayeredOptions`` or ``CoacdOptions``);
+            ``None`` for its defaults.
+        pieces: how mesh fixtures are split into convex pieces.
+        cache: read and write the disk cache.
+        cache_dir: cache folder (default :func:`~polyroute.decomposition.cache.default_cache_dir`).
+        progress: ``progress(stage, fraction)`` callback for long work.
+
+    Returns:
+        The decomposition with cells and fixture pieces in the world frame.
+
+    Raises:
+        DecompositionError: unknown backend, wrong options type, or a backend failure.
+    """
+    run, version, options = _backend(backend, options)
+    key_options = {"backend": dataclasses.asdict(options), "pieces": dataclasses.asdict(pieces)}
+    key = _cache.cache_key(scene.geometry_digest(), backend, version, key_options)
+    path = Path(cache_dir) if cache_dir is not None else _cache.default_cache_dir()
+    entry = path / f"{backend}-{key}.npz"
+    board_frame = _cache.load(entry) if cache else None
+    if board_frame is None:
+        start = time.perf_counter()
+        fixture_parts = fixture_pieces(scene, options=pieces, progress=progress)
+        cells, report = run(scene, fixture_parts, options=options, progress=progress)
+        free = free_space_mesh(scene)
+        report = {**report, "decompose_time_s": time.perf_counter() - start}
+        board_frame = Decomposition(
+            cells=tuple(cells),
+            fixture_pieces=fixture_parts,
+            backend=backend,
+            free_volume_m3=float(free.volume),
+            report=report,
+        )
+        if cache:
+            _cache.save(entry, board_frame)
+    progress("decomposition", 1.0)
+    return _to_world(board_frame, scene.T_world_board)
+
+
+def _backend(backend: str, options: object | None):  # noqa: ANN202 - internal dispatch
+    if backend == "layered":
+        if options is None:
+            options = LayeredOptions()
+        if not isinstance(options, LayeredOptions):
+            raise DecompositionError(
+                f"backend 'layered' takes LayeredOptions, got {type(options).__name__}"
+            )
+        return decompose_layered, LAYERED_VERSION, options
+    if backend == "coacd":
+        from polyroute.decomposition.coacd_backend import VERSION, CoacdOptions, decompose_coacd
+
+        if options is None:
+            options = CoacdOptions()
+        if not isinstance(options, CoacdOptions):
+            raise DecompositionError(
+                f"backend 'coacd' takes CoacdOptions, got {type(options).__name__}"
+            )
+        return decompose_coacd, VERSION, options
+    raise DecompositionError(
+        f"unknown decomposition backend {backend!r}; valid backends: {', '.join(BACKENDS)}"
+    )
+
+
+def _to_world(decomposition: Decomposition, T_world_board: np.ndarray) -> Decomposition:
+    if np.allclose(T_world_board, np.eye(4)):
+        return decomposition
+    return dataclasses.replace(
+        decomposition,
+        cells=tuple(c.transformed(T_world_board) for c in decomposition.cells),
+        fixture_pieces=tuple(
+            (name, p.transformed(T_world_board)) for name, p in decomposition.fixture_pieces
+        ),
+    )

@@ -1,0 +1,40 @@
+"""Progress reporting for long stages: a callback type and a terminal bar for the CLI."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from typing import TextIO
+
+#: ``progress(stage, fraction)`` with ``fraction`` in [0, 1]; called from long-running stages.
+ProgressCallback = Callable[[str, float], None]
+
+
+def no_progress(stage: str, fraction: float) -> None:
+    """A progress callback that does nothing."""
+
+
+class TerminalProgress:
+    """Draws ``stage [#####-----] 50% 3.2 s`` on one line of a terminal stream (stderr)."""
+
+    def __init__(self, stream: TextIO | None = None, *, width: int = 30) -> None:
+        self.stream = stream or sys.stderr
+        self.width = width
+        self._start = time.perf_counter()
+        self._last_stage = ""
+
+    def __call__(self, stage: str, fraction: float) -> None:
+        """Redraw the bar for ``stage`` at ``fraction``."""
+        fraction = min(max(float(fraction), 0.0), 1.0)
+        filled = int(round(fraction * self.width))
+        elapsed = time.perf_counter() - self._start
+        line = (
+            f"\r{stage[:40]:<40} [{'#' * filled}{'-' * (self.width - filled)}] "
+            f"{fraction * 100:3.0f}% {elapsed:6.1f} s"
+        )
+        if self.stream.isatty() or fraction >= 1.0 or stage != self._last_stage:
+            end = "\n" if fraction >= 1.0 else ""
+            self.stream.write(line + end)
+            self.stream.flush()
+        self._last_stage = stage
