@@ -56,7 +56,7 @@ def decompose(
     *,
     backend: Backend = "layered",
     options: object | None = None,
-    pieces: PieceOptions = PieceOptions(),
+    pieces: PieceOptions | None = None,
     cache: bool = True,
     cache_dir: str | Path | None = None,
     progress: ProgressCallback = no_progress,
@@ -69,7 +69,7 @@ def decompose(
             (CoACD on the free-space mesh, refined until no cell straddles a fixture).
         options: the backend's options dataclass (``LayeredOptions`` or ``CoacdOptions``);
             ``None`` for its defaults.
-        pieces: how mesh fixtures are split into convex pieces.
+        pieces: how mesh fixtures are split into convex pieces (``None``: defaults).
         cache: read and write the disk cache.
         cache_dir: cache folder (default :func:`~polyroute.decomposition.cache.default_cache_dir`).
         progress: ``progress(stage, fraction)`` callback for long work.
@@ -81,6 +81,7 @@ def decompose(
         DecompositionError: unknown backend, wrong options type, or a backend failure.
     """
     run, version, options = _backend(backend, options)
+    pieces = pieces or PieceOptions()
     key_options = {"backend": dataclasses.asdict(options), "pieces": dataclasses.asdict(pieces)}
     key = _cache.cache_key(scene.geometry_digest(), backend, version, key_options)
     path = Path(cache_dir) if cache_dir is not None else _cache.default_cache_dir()
