@@ -1,0 +1,225 @@
+"""Collision checks of the robot against itself and the work cell (coal through pinocchio).
+
+The work cell is the board (a box whose top is ``z = 0`` of the board frame) and the fixtures as
+convex pieces (:class:`~polyroute.decomposition.base.ConvexCell`, world frame) turned into
+``coal.Convex``. Every moving robot geometry (links and gripper) is paired with every work-cell
+object; geometry fixed to the base (``base_link``) is not: it is mounted, its contact with the
+table is intended and does not change with ``q``. Self-collision pairs are the robot's
+(SRDF-filtered). The cable is not an obstacle.
+
+Everything is placed in the robot's base frame, where the pinocchio model lives.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from polyroute.backends import import_pinocchio
+from polyroute.decomposition.base import ConvexCell
+from polyroute.errors import RobotError
+from polyroute.robot.model import RobotModel
+
+FixturePiece = ConvexCell | tuple[str, ConvexCell]
+
+
+@dataclass(frozen=True)
+class BoardSpec:
+    """The board as a box.
+
+    Attributes:
+        size_m: (x, y) size of the board top [m].
+        thickness_m: thickness below the top [m].
+        T_world_board: 4x4 board pose; the top is ``z = 0`` of this frame, centred on it.
+    """
+
+    size_m: tuple[float, float]
+    thickness_m: float
+    T_world_board: np.ndarray
+
+    @classmethod
+    def from_scene(cls, scene: Any) -> BoardSpec:
+        """Read ``board_size_m``, ``board_thickness_m`` and ``T_world_board`` of a scene."""
+        try:
+            size = tuple(float(v) for v in scene.board_size_m)
+            thickness = float(scene.board_thickness_m)
+            T = np.asarray(scene.T_world_board, dtype=float)
+        except AttributeError as exc:
+            raise RobotError(
+                f"the scene needs board_size_m, board_thickness_m and T_world_board: {exc}"
+            ) from exc
+        if len(size) != 2 or min(size) <= 0 or thickness <= 0 or T.shape != (4, 4):
+            raise RobotError(
+                f"invalid board: size_m={size}, thickness_m={thickness}, T shape {T.shape}"
+            )
+        return cls(size_m=(size[0], size[1]), thickness_m=thickness, T_world_board=T)
+
+    @property
+    def top_z_m(self) -> float:
+        """World height of the board centre's top [m]."""
+        return float(self.T_world_board[2, 3])
+
+
+@dataclass(frozen=True)
+class ClearanceReport:
+    """Collision state of one configuration.
+
+    Attributes:
+        in_collision: the robot touches the work cell or itself.
+        self_collision: the robot touches itself.
+        min_clearance_m: smallest distance between the robot and the work cell [m]
+            (``inf`` for an empty work cell, ``<= 0`` in contact).
+        closest: names of the (robot, work-cell) geometries at that distance.
+    """
+
+    in_collision: bool
+    self_collision: bool
+    min_clearance_m: float
+    closest: tuple[str, str]
+
+
+class CollisionWorld:
+    """The robot's collision geometry plus one work cell, ready to query.
+
+    Args:
+        robot: the robot (its base pose places the work cell in its frame).
+        board: the board box, or ``None`` for none.
+        fixture_pieces: convex fixture pieces in the world frame, bare or as
+            ``(fixture_name, cell)`` pairs (the form of ``Decomposition.fixture_pieces``).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        *,
+        board: BoardSpec | None = None,
+        fixture_pieces: Iterable[FixturePiece] = (),
+    ) -> None:
+        self._pin = pin = import_pinocchio()
+        import coal
+
+        self.robot = robot
+        self.board = board
+        gm = pin.GeometryModel(robot.collision_model)  # copy: the robot's stays untouched
+        n_self = len(gm.collisionPairs)
+        moving = [i for i, g in enumerate(gm.geometryObjects) if g.parentJoint != 0]
+        T_base_world = robot.T_base_world
+        env: list[int] = []
+        if board is not None:
+            T_world_box = board.T_world_board.copy()
+            T_world_box[:3, 3] += T_world_box[:3, 2] * (-board.thickness_m / 2.0)
+            shape = coal.Box(board.size_m[0], board.size_m[1], board.thickness_m)
+            env.append(self._add(gm, "board", shape, pin.SE3(T_base_world @ T_world_box)))
+        for k, piece in enumerate(fixture_pieces):
+            name, cell = piece if isinstance(piece, tuple) else (f"fixture_{k}", piece)
+            shape = _convex(
+                coal,
+                cell.vertices_m @ T_base_world[:3, :3].T + T_base_world[:3, 3],
+                np.asarray(cell.faces),
+            )
+            env.append(self._add(gm, f"{name}#{k}", shape, pin.SE3.Identity()))
+        for e in env:
+            for m in moving:
+                gm.addCollisionPair(pin.CollisionPair(m, e))
+        self._gm = gm
+        self._gd = pin.GeometryData(gm)
+        self._gd_world = pin.GeometryData(gm)  # distances to the work cell only
+        for k in range(n_self):
+            self._gd_world.deactivateCollisionPair(k)
+        self._n_self = n_self
+        self._names = [g.name for g in gm.geometryObjects]
+        self._pairs = [(p.first, p.second) for p in gm.collisionPairs]
+
+    @staticmethod
+    def _add(gm: Any, name: str, shape: Any, placement: Any) -> int:
+        pin = import_pinocchio()
+        obj = pin.GeometryObject(name, 0, 0, placement, shape)
+        return int(gm.addGeometryObject(obj))
+
+    @property
+    def n_self_pairs(self) -> int:
+        """Number of self-collision pairs checked."""
+        return self._n_self
+
+    @property
+    def n_world_pairs(self) -> int:
+        """Number of robot-versus-work-cell pairs checked."""
+        return len(self._pairs) - self._n_self
+
+    def in_collision(self, q: np.ndarray) -> bool:
+        """Whether ``q`` touches the work cell or the robot itself (stops at the first hit)."""
+        pin = self._pin
+        r = self.robot
+        return bool(pin.computeCollisions(r.model, r.data, self._gm, self._gd, q, True))
+
+    def clearance(self, q: np.ndarray) -> ClearanceReport:
+        """Distances to the work cell and the self-collision state at ``q``."""
+        pin = self._pin
+        r = self.robot
+        q = r.check_q(q)
+        pin.computeCollisions(r.model, r.data, self._gm, self._gd, q, False)
+        hits = [res.isCollision() for res in self._gd.collisionResults]
+        self_hit = any(hits[: self._n_self])
+        world_hit = any(hits[self._n_self :])
+        best, closest = np.inf, ("", "")
+        if self.n_world_pairs:
+            pin.computeDistances(r.model, r.data, self._gm, self._gd_world, q)
+            for k in range(self._n_self, len(self._pairs)):
+                d = self._gd_world.distanceResults[k].min_distance
+                if hits[k]:
+                    d = min(d, 0.0)
+                if d < best:
+                    a, b = self._pairs[k]
+                    best, closest = float(d), (self._names[a], self._names[b])
+        return ClearanceReport(self_hit or world_hit, self_hit, best, closest)
+
+    def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
+        """Names of every pair in contact at ``q``."""
+        pin = self._pin
+        r = self.robot
+        pin.computeCollisions(r.model, r.data, self._gm, self._gd, r.check_q(q), False)
+        return [
+            (self._names[a], self._names[b])
+            for (a, b), res in zip(self._pairs, self._gd.collisionResults, strict=True)
+            if res.isCollision()
+        ]
+
+    def first_collision_on_segment(
+        self, q_from: np.ndarray, q_to: np.ndarray, *, max_step_rad: float
+    ) -> np.ndarray | None:
+        """The first colliding sample of the straight joint-space segment, or ``None``.
+
+        Samples are spaced at most ``max_step_rad`` apart on every joint, end points included.
+        """
+        for q in segment_samples(q_from, q_to, max_step_rad=max_step_rad):
+            if self.in_collision(q):
+                return q
+        return None
+
+
+def segment_samples(
+    q_from: np.ndarray, q_to: np.ndarray, *, max_step_rad: float
+) -> Sequence[np.ndarray]:
+    """Configurations along ``q_from -> q_to``, no joint moving more than ``max_step_rad``."""
+    if max_step_rad <= 0:
+        raise RobotError(f"max_step_rad must be positive, got {max_step_rad}")
+    a, b = np.asarray(q_from, dtype=float), np.asarray(q_to, dtype=float)
+    n = max(1, int(np.ceil(float(np.max(np.abs(b - a))) / max_step_rad)))
+    return [a + (b - a) * (k / n) for k in range(n + 1)]
+
+
+def _convex(coal: Any, vertices_m: np.ndarray, faces: np.ndarray) -> Any:
+    """A ``coal.Convex`` from hull vertices and outward triangles."""
+    if len(vertices_m) < 4 or len(faces) < 4:
+        raise RobotError(
+            f"a fixture piece needs at least 4 vertices and 4 faces, got {len(vertices_m)} "
+            f"and {len(faces)}"
+        )
+    points = coal.StdVec_Vec3s()
+    points.extend([np.asarray(p, dtype=float) for p in vertices_m])
+    triangles = coal.StdVec_Triangle()
+    triangles.extend([coal.Triangle(int(a), int(b), int(c)) for a, b, c in faces])
+    return coal.Convex(points, triangles)
