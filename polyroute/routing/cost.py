@@ -17,7 +17,7 @@ Everything here is plain Python on tuples; the dynamic programmes live in
 
 from __future__ import annotations
 
-from collections.abc import Collection, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from polyroute.sequences import OUTSIDE
@@ -28,8 +28,10 @@ def tunnel_extra(k: int, length: int) -> int:
     return 2 * min(k, length - 1 - k)
 
 
-def element_costs(sequence: Sequence[int], tunnels: Collection[int]) -> list[int]:
+def element_costs(sequence: Sequence[int], tunnels: frozenset[int] | set[int]) -> list[int]:
     """Cost ``1 + extra(k)`` of removing (or inserting) each element of ``sequence``."""
+    if not tunnels or tunnels.isdisjoint(sequence):
+        return [1] * len(sequence)
     last = len(sequence) - 1
     return [
         1 + 2 * min(k, last - k) if vertex in tunnels else 1 for k, vertex in enumerate(sequence)
@@ -57,13 +59,24 @@ def elements_match(current: Sequence[int], i: int, goal: Sequence[int], j: int) 
 
 def outside_matches(current: Sequence[int], goal: Sequence[int]) -> dict[int, frozenset[int]]:
     """Map each goal ``-1`` index to the indices of the current ``-1`` it matches."""
-    cur_out = [(i, neighbours(current, i)) for i, v in enumerate(current) if v == OUTSIDE]
+    cur_out = [(i, neighbours(current, i)) for i in _positions(current, OUTSIDE)]
     out: dict[int, frozenset[int]] = {}
-    for j, vertex in enumerate(goal):
-        if vertex == OUTSIDE:
-            near = neighbours(goal, j)
-            out[j] = frozenset(i for i, n_i in cur_out if not n_i.isdisjoint(near))
+    for j in _positions(goal, OUTSIDE):
+        near = neighbours(goal, j)
+        out[j] = frozenset(i for i, n_i in cur_out if not n_i.isdisjoint(near))
     return out
+
+
+def _positions(sequence: Sequence[int], vertex: int) -> list[int]:
+    """Indices of ``vertex`` in ``sequence`` (C-speed scan with ``.index``)."""
+    out: list[int] = []
+    k = -1
+    try:
+        while True:
+            k = sequence.index(vertex, k + 1)
+            out.append(k)
+    except ValueError:
+        return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,7 +100,7 @@ class Problem:
 
     @classmethod
     def build(
-        cls, current: tuple[int, ...], goal: tuple[int, ...], tunnels: Collection[int]
+        cls, current: tuple[int, ...], goal: tuple[int, ...], tunnels: frozenset[int] | set[int]
     ) -> Problem:
         """Precompute the costs and the outside matches of ``current -> goal``."""
         return cls(

@@ -60,16 +60,19 @@ def column_masks(problem: Problem) -> list[int]:
     return masks
 
 
-def bitparallel(problem: Problem, *, store: bool) -> tuple[int, Any]:
+def bitparallel(masks: list[int], n: int, *, store: bool) -> tuple[int, Any]:
     """Unit-cost distance by Hyyrö's bit-parallel algorithm.
+
+    Args:
+        masks: :func:`column_masks` of the problem.
+        n: length of the current sequence.
+        store: keep what :func:`bitparallel_backtrace` needs.
 
     Returns:
         ``(cost, state)``; ``state`` is ``(masks, vp_columns, vn_columns)`` when ``store`` (for
         :func:`bitparallel_backtrace`), else ``None``.
     """
-    n = len(problem.current)
     full = (1 << n) - 1
-    masks = column_masks(problem)
     vp, vn = full, 0
     vps = [vp] if store else None
     vns = [vn] if store else None
@@ -165,19 +168,26 @@ def python_dp(problem: Problem, *, store: bool, bound: int | None = None) -> tup
         ci = cur[i]
         di = rem[i]
         t = di - 1
+        # diag[j] = D[i][j] + replace cost of (i, j); then the up and left neighbours.
         if ci == OUTSIDE:
             js = outside_rows.get(i, ())
-            sub = [0 if j in js else c + t for j, c in enumerate(ins)]
+            diag = [
+                pd if j in js else pd + c + t
+                for j, (pd, c) in enumerate(zip(prev, ins, strict=False))
+            ]
         else:
-            sub = [0 if g == ci else c + t for g, c in zip(goal, ins, strict=True)]
+            diag = [
+                pd if g == ci else pd + c + t for pd, g, c in zip(prev, goal, ins, strict=False)
+            ]
         x = prev[0] + di
         row = [x]
         append = row.append
-        for pd, pu, s, c in zip(prev, prev[1:], sub, ins):  # noqa: B905
-            y = pd + s
-            z = pu + di
-            if z < y:
-                y = z
+        above = iter(prev)
+        next(above)
+        for y, up, c in zip(diag, above, ins, strict=True):
+            up += di
+            if up < y:
+                y = up
             x += c
             if y < x:
                 x = y

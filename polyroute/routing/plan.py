@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from operator import ne
 from typing import Any, Literal, Protocol
+
+import numpy as np
 
 from polyroute.errors import RoutingError
 from polyroute.routing import dp
@@ -33,7 +36,7 @@ class GraphLike(Protocol):
         ...
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class EditAction:
     """One step of an edit plan.
 
@@ -53,6 +56,26 @@ class EditAction:
     vertex_from: int | None
     vertex_to: int | None
     cost: int
+
+
+def _actions(steps: list[dp.Step]) -> tuple[EditAction, ...]:
+    """Build the actions without the generated ``__init__`` (six ``object.__setattr__`` calls).
+
+    Same objects, about twice as fast, which matters for small plans.
+    """
+    new = object.__new__
+    out = []
+    for op, i, j, vertex_from, vertex_to, cost in steps:
+        action = new(EditAction)
+        fields = action.__dict__
+        fields["op"] = op
+        fields["i"] = i
+        fields["j"] = j
+        fields["vertex_from"] = vertex_from
+        fields["vertex_to"] = vertex_to
+        fields["cost"] = cost
+        out.append(action)
+    return tuple(out)
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,7 +136,7 @@ def plan_route(
     problem, tunnel_set = _prepare(current, goal, tunnels, reduce_slack, graph)
     cost, rev, steps = _solve(problem, directed=directed, backtrace=True)
     used = problem.reversed_goal() if rev else problem
-    actions = tuple([EditAction(*s) for s in steps])
+    actions = _actions(steps)  # type: ignore[arg-type]
     return EditPlan(cost, rev, used.current, used.goal, actions, directed, tunnel_set)
 
 
@@ -149,6 +172,18 @@ def _sequence(value: Any, name: str) -> tuple[int, ...]:
     vertices = getattr(value, "vertices", value)
     if vertices is None:
         raise RoutingError(f"{name} is None; expected a sequence of integer vertices")
+    if isinstance(vertices, np.ndarray) and vertices.dtype.kind in "iu":
+        vertices = vertices.tolist()
+    if isinstance(vertices, tuple | list | frozenset | set):
+        # Fast path, same result as as_vertex_sequence: plain ints (not bools), none below -1.
+        if not vertices:
+            return ()
+        if set(map(type, vertices)) == {int} and min(vertices) >= OUTSIDE:
+            return (
+                tuple(sorted(vertices))
+                if isinstance(vertices, set | frozenset)
+                else tuple(vertices)
+            )
     try:
         iter(vertices)
     except TypeError:
@@ -157,6 +192,13 @@ def _sequence(value: Any, name: str) -> tuple[int, ...]:
             f"got {type(value).__name__}"
         ) from None
     return as_vertex_sequence(vertices, name=name)
+
+
+def _reduced(sequence: tuple[int, ...]) -> tuple[int, ...]:
+    """``reduce_slack(sequence)``, skipping the work when there is no repeat and no ``x y x``."""
+    if all(map(ne, sequence, sequence[1:])) and all(map(ne, sequence, sequence[2:])):
+        return sequence
+    return reduce_slack(sequence)
 
 
 def _prepare(
@@ -177,8 +219,8 @@ def _prepare(
         _check_known(graph, tuple(sorted(tunnel_set)), "tunnels")
         tunnel_set = tunnel_set | frozenset(graph.tunnel_vertices)
     if slack:
-        cur = reduce_slack(cur)
-        gol = reduce_slack(gol)
+        cur = _reduced(cur)
+        gol = _reduced(gol)
     return Problem.build(cur, gol, tunnel_set), tunnel_set
 
 
@@ -201,20 +243,21 @@ def _solve(
 ) -> tuple[int, bool, list[dp.Step] | None]:
     """Cost, orientation and (optionally) backtrace of the best orientation."""
     if problem.is_unit_cost:
-        cost, state = dp.bitparallel(problem, store=backtrace)
+        masks = dp.column_masks(problem)
+        n = len(problem.current)
+        cost, state = dp.bitparallel(masks, n, store=backtrace)
         rev = False
         if not directed:
-            problem_r = problem.reversed_goal()
-            cost_r, state_r = dp.bitparallel(problem_r, store=backtrace)
+            # The match predicate is symmetric, so the reversed goal's masks are reversed.
+            cost_r, state_r = dp.bitparallel(masks[::-1], n, store=backtrace)
             if cost_r < cost:
-                problem, cost, state, rev = problem_r, cost_r, state_r, True
+                problem, cost, state, rev = problem.reversed_goal(), cost_r, state_r, True
         steps = dp.bitparallel_backtrace(problem, state, cost) if backtrace else None
         return cost, rev, steps
     cells = (len(problem.current) + 1) * (len(problem.goal) + 1)
     kernel = dp.python_dp if cells <= PYTHON_MAX_CELLS else dp.numpy_dp
     cost_f, matrix = kernel(problem, store=backtrace)
-    assert cost_f is not None  # no bound given  # noqa: S101
-    cost, rev = cost_f, False
+    cost, rev = int(cost_f or 0), False  # never None: no bound given
     if not directed:
         problem_r = problem.reversed_goal()
         # Small inputs keep both matrices; large ones compute the reversed cost first and only

@@ -1,0 +1,209 @@
+"""Benchmark the routing stage against a naive DP and rapidfuzz.
+
+Run ``python benchmarks/bench_routing.py`` (about two minutes) or ``--quick`` (seconds).
+
+Inputs: slack-free sequences of cells ``0..63`` framed by ``-1`` (outside), ``n = m``. "near":
+the goal is the current with a quarter of its elements replaced (the usual closed-loop case),
+"random": an unrelated goal. "tunnels": 6 of the 64 cells are tunnels, so most sequences have a
+few tunnel elements away from the ends; without them the cost is unit (bit-parallel kernel).
+
+Columns, all medians of repeated ``time.perf_counter_ns`` runs, in microseconds:
+
+* ``plan``: ``plan_route`` (validation, slack reduction, both directions, backtrace, actions).
+* ``cost``: ``edit_distance`` (both directions, no backtrace).
+* ``naive``: the plainest pure-Python DP with the same cost model: full matrix for both
+  directions, then backtrace (skipped above n = 1000).
+* ``rapidfuzz``: ``rapidfuzz.distance.Levenshtein.editops`` on both directions (unit costs,
+  plain equality: not our cost model, the practical limit for the unit case).
+* ``peak MB``: ``tracemalloc`` peak of one ``plan_route`` call (numpy arrays included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import random
+import statistics
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from polyroute.routing import edit_distance, plan_route  # noqa: E402
+
+CELLS = 64
+TUNNELS = frozenset(range(0, CELLS, 11))  # 6 tunnel cells
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def slack_free(rng: random.Random, n: int) -> list[int]:
+    """``-1``, then ``n - 2`` cells with no repeat and no ``x y x``, then ``-1``."""
+    body: list[int] = []
+    while len(body) < n - 2:
+        v = rng.randrange(CELLS)
+        if body and v == body[-1] or len(body) >= 2 and v == body[-2]:
+            continue
+        body.append(v)
+    return [-1, *body, -1]
+
+
+def perturb(rng: random.Random, seq: list[int], fraction: float) -> list[int]:
+    out = list(seq)
+    for k in rng.sample(range(1, len(seq) - 1), int(fraction * (len(seq) - 2))):
+        while True:
+            v = rng.randrange(CELLS)
+            near = out[max(0, k - 2) : k] + out[k + 1 : k + 3]
+            if v not in near:
+                out[k] = v
+                break
+    return out
+
+
+def naive_plan(cur: list[int], goal: list[int], tunnels: frozenset[int]) -> int:
+    """Plainest DP: full matrix per direction, min() of three, backtrace of the winner."""
+
+    def nb(s, k):
+        return {s[x] for x in (k - 1, k + 1) if 0 <= x < len(s)}
+
+    def one(a, b):
+        n, m = len(a), len(b)
+        ca = [1 + (2 * min(k, n - 1 - k) if v in tunnels else 0) for k, v in enumerate(a)]
+        cb = [1 + (2 * min(k, m - 1 - k) if v in tunnels else 0) for k, v in enumerate(b)]
+
+        def sub(i, j):
+            if a[i] == b[j] and (a[i] != -1 or nb(a, i) & nb(b, j)):
+                return 0
+            return ca[i] + cb[j] - 1
+
+        d = [[0] * (m + 1) for _ in range(n + 1)]
+        for i in range(1, n + 1):
+            d[i][0] = d[i - 1][0] + ca[i - 1]
+        for j in range(1, m + 1):
+            d[0][j] = d[0][j - 1] + cb[j - 1]
+        for i in range(1, n + 1):
+            for j in range(1, m + 1):
+                d[i][j] = min(
+                    d[i - 1][j - 1] + sub(i - 1, j - 1),
+                    d[i - 1][j] + ca[i - 1],
+                    d[i][j - 1] + cb[j - 1],
+                )
+        return d, sub, ca, cb
+
+    results = [one(cur, goal), one(cur, goal[::-1])]
+    best = min(results, key=lambda r: r[0][-1][-1])
+    d, sub, ca, cb = best
+    i, j, ops = len(d) - 1, len(d[0]) - 1, []
+    while i or j:
+        if i and j and d[i - 1][j - 1] + sub(i - 1, j - 1) == d[i][j]:
+            i, j = i - 1, j - 1
+        elif i and d[i - 1][j] + ca[i - 1] == d[i][j]:
+            i -= 1
+        else:
+            j -= 1
+        ops.append((i, j))
+    return d[-1][-1]
+
+
+def median_us(fn, budget_s: float, max_reps: int) -> float:
+    fn()  # warm-up
+    times = []
+    deadline = time.perf_counter() + budget_s
+    while len(times) < max_reps and (len(times) < 3 or time.perf_counter() < deadline):
+        t0 = time.perf_counter_ns()
+        fn()
+        times.append(time.perf_counter_ns() - t0)
+    return statistics.median(times) / 1000.0
+
+
+def peak_mb(fn) -> float:
+    tracemalloc.start()
+    fn()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 2**20
+
+
+def fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    return f"{x:,.0f}" if x >= 100 else f"{x:.1f}"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes, short budgets")
+    args = parser.parse_args()
+    sizes = (10, 20, 50, 100) if args.quick else (10, 20, 50, 100, 1000, 5000)
+    budget = 0.1 if args.quick else 0.6
+    try:
+        from rapidfuzz.distance import Levenshtein
+    except ImportError:
+        Levenshtein = None  # noqa: N806
+
+    print(f"platform : {platform.platform()}")
+    print(f"cpu      : {cpu_model()} ({__import__('os').cpu_count()} logical CPUs)")
+    print(f"python   : {platform.python_version()}   numpy {np.__version__}", end="")
+    if Levenshtein is not None:
+        import rapidfuzz
+
+        print(f"   rapidfuzz {rapidfuzz.__version__}")
+    else:
+        print("   rapidfuzz not installed")
+    print("times: median microseconds; ratios: naive/plan and plan/rapidfuzz")
+    header = (
+        f"{'n=m':>5} {'tunnels':>7} {'goal':>6} {'cost':>6} {'plan':>9} {'cost-only':>9} "
+        f"{'naive':>11} {'rapidfuzz':>9} {'naive/plan':>10} {'plan/rf':>8} {'peak MB':>8}"
+    )
+    print(header)
+    print("-" * len(header))
+    rng = random.Random(20240611)
+    for n in sizes:
+        cur = slack_free(rng, n)
+        goals = {"near": perturb(rng, cur, 0.25), "random": slack_free(rng, n)}
+        for tunnels in (frozenset(), TUNNELS):
+            for kind, goal in goals.items():
+                reps = 20000 if n <= 100 else 50
+                cost = edit_distance(cur, goal, tunnels=tunnels)
+                t_plan = median_us(lambda: plan_route(cur, goal, tunnels=tunnels), budget, reps)
+                t_cost = median_us(lambda: edit_distance(cur, goal, tunnels=tunnels), budget, reps)
+                t_naive = None
+                if n <= 1000:
+                    assert naive_plan(cur, goal, tunnels) == cost
+                    t_naive = median_us(
+                        lambda: naive_plan(cur, goal, tunnels), budget, reps if n < 1000 else 3
+                    )
+                t_rf = None
+                if Levenshtein is not None:
+                    rgoal = goal[::-1]
+                    t_rf = median_us(
+                        lambda: (Levenshtein.editops(cur, goal), Levenshtein.editops(cur, rgoal)),
+                        budget,
+                        reps,
+                    )
+                mem = peak_mb(lambda: plan_route(cur, goal, tunnels=tunnels))
+                print(
+                    f"{n:>5} {'yes' if tunnels else 'no':>7} {kind:>6} {cost:>6} "
+                    f"{fmt(t_plan):>9} {fmt(t_cost):>9} "
+                    f"{fmt(t_naive) if t_naive else 'skipped':>11} {fmt(t_rf):>9} "
+                    f"{fmt(t_naive / t_plan) if t_naive else '-':>10} "
+                    f"{fmt(t_plan / t_rf) if t_rf else '-':>8} {mem:>8.1f}"
+                )
+    print("naive is skipped above n = 1000 (it would take minutes); rapidfuzz times two editops")
+    print("calls (goal and reversed goal) with plain equality and unit costs.")
+
+
+if __name__ == "__main__":
+    main()
