@@ -42,13 +42,18 @@ class LayeredOptions:
     Attributes:
         auto_tunnels: mark every cell with a fixture above it as a tunnel (a gripper coming
             down cannot reach it), not only cells under fixtures flagged ``tunnel = true``.
-        min_interval_m: free height intervals thinner than this are dropped [m].
+        min_interval_m: free height intervals thinner than this are dropped (their volume is
+            reported); such gaps, e.g. under a CoACD piece that hovers a hair above the board,
+            cannot hold a cable [m].
         merge_convex: merge triangles into convex polygons (off: one prism per triangle).
+        approx_grid_m: grid to which footprints of non-prism pieces (CoACD hulls of mesh
+            fixtures) are snapped outward [m].
     """
 
     auto_tunnels: bool = True
-    min_interval_m: float = 1e-6
+    min_interval_m: float = 1e-4
     merge_convex: bool = True
+    approx_grid_m: float = 2e-4
 
 
 @dataclass(frozen=True)
@@ -74,9 +79,9 @@ def decompose_layered(
     height = scene.work_height_m
     half_x, half_y = scene.board_size_m[0] / 2, scene.board_size_m[1] / 2
     board = box(-half_x, -half_y, half_x, half_y)
-    footprints, prism_loss = _footprints(pieces, height)
+    footprints, prism_loss = _footprints(pieces, height, options.approx_grid_m)
     progress("layered: arrangement", 0.1)
-    regions = _regions(board, footprints, height, options.min_interval_m)
+    regions, dropped_m3 = _regions(board, footprints, height, options.min_interval_m)
     progress("layered: convex partition", 0.4)
     cells: list[ConvexCell] = []
     polygons = 0
@@ -95,13 +100,20 @@ def decompose_layered(
         "cells": len(cells),
         "tunnel_cells": sum(c.is_tunnel for c in cells),
         "prism_approximation_m3": prism_loss,
+        "dropped_thin_gaps_m3": dropped_m3,
     }
     return cells, report
 
 
 def _footprints(
-    pieces: tuple[tuple[str, ConvexCell], ...], height: float
+    pieces: tuple[tuple[str, ConvexCell], ...], height: float, approx_grid_m: float
 ) -> tuple[list[_Footprint], float]:
+    """Footprint prisms of the pieces and the free volume they remove beyond the pieces.
+
+    Pieces that are vertical prisms are kept exactly (corners snapped to 1 nm). Other pieces are
+    grown by half a grid step, snapped outward to ``approx_grid_m`` in xy and z, so that the
+    near-coincident edges of neighbouring CoACD hulls do not cut slivers out of free space.
+    """
     footprints: list[_Footprint] = []
     loss = 0.0
     for _, piece in pieces:
@@ -110,18 +122,28 @@ def _footprints(
         hull = MultiPoint(piece.vertices_m[:, :2]).convex_hull
         if z_hi - z_lo <= 0 or not isinstance(hull, Polygon) or hull.area <= 0:
             continue
-        loss += max(hull.area * (z_hi - z_lo) - piece.volume_m3, 0.0)
-        snapped = shapely.set_precision(hull, GRID_M)
+        exact = abs(hull.area * (z_hi - z_lo) - piece.volume_m3) <= 1e-6 * piece.volume_m3
+        grid = GRID_M if exact else approx_grid_m
+        if not exact:
+            hull = hull.buffer(grid / 2, join_style="mitre")
+            z_lo = max(np.floor(z_lo / grid) * grid, 0.0)
+            z_hi = min(np.ceil(z_hi / grid) * grid, height)
+        snapped = shapely.set_precision(hull, grid)
         if not isinstance(snapped, Polygon) or snapped.area <= 0:
             continue
+        z_lo, z_hi = round(float(z_lo), 12), round(float(z_hi), 12)
+        loss += max(snapped.area * (z_hi - z_lo) - piece.volume_m3, 0.0)
         footprints.append(_Footprint(shapely.normalize(snapped), z_lo, z_hi, piece.is_tunnel))
     return footprints, float(loss)
 
 
 def _regions(
     board: Polygon, footprints: list[_Footprint], height: float, min_interval_m: float
-) -> list[tuple[Polygon, tuple[tuple[float, float, bool, bool], ...]]]:
-    """Faces of the footprint arrangement grouped by their free intervals."""
+) -> tuple[list[tuple[Polygon, tuple[tuple[float, float, bool, bool], ...]]], float]:
+    """Faces of the footprint arrangement grouped by their free intervals.
+
+    Also returns the volume of the gaps too thin to keep.
+    """
     outlines = [board.exterior] + [f.polygon.exterior for f in footprints]
     noded = shapely.unary_union(outlines)
     faces = [
@@ -131,10 +153,13 @@ def _regions(
     ]
     tree = shapely.STRtree([f.polygon for f in footprints]) if footprints else None
     groups: dict[tuple, list[Polygon]] = defaultdict(list)
+    dropped_m3 = 0.0
     for face in faces:
         point = face.representative_point()
         covering = [] if tree is None else [footprints[k] for k in tree.query(point, "within")]
         intervals = _free_intervals(covering, height, min_interval_m)
+        free_length = height - _occupied_length(covering, height)
+        dropped_m3 += face.area * max(free_length - sum(b - a for a, b, _, _ in intervals), 0.0)
         if intervals:
             groups[intervals].append(face)
     regions = []
@@ -146,7 +171,17 @@ def _regions(
     regions.sort(key=lambda r: (round(r[0].centroid.y, 9), round(r[0].centroid.x, 9), r[1]))
     if not regions:
         raise DecompositionError("the fixtures fill the whole work volume: no free space is left")
-    return regions
+    return regions, float(dropped_m3)
+
+
+def _occupied_length(covering: list[_Footprint], height: float) -> float:
+    total, z = 0.0, 0.0
+    for z_lo, z_hi in sorted((f.z_lo, f.z_hi) for f in covering):
+        lo, hi = max(z_lo, z), min(z_hi, height)
+        if hi > lo:
+            total += hi - lo
+        z = max(z, z_hi)
+    return total
 
 
 def _free_intervals(

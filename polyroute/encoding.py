@@ -1,0 +1,352 @@
+"""Encoding: a cable polyline becomes its configuration, the walk of cells it passes through.
+
+Steps: validate and resample the points evenly; locate each sample's cell (exact half-space
+containment, the deepest cell where hulls overlap; ``-1`` beyond the side walls; above the work
+volume counts as the cell beneath); collapse repeats; refine segments whose consecutive cells
+are not adjacent; reduce slack ``x y x -> x``. A cable that passes through a fixture deeper than
+the perception tolerance is an :class:`~polyroute.errors.EncodingError` naming where.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from polyroute.errors import EncodingError
+from polyroute.graph import SpatialGraph
+from polyroute.locate import CellLocator, locator_for
+from polyroute.sequences import OUTSIDE, collapse_repeats, reduce_slack_with_origin
+from polyroute.tolerances import TOL, Tolerances
+
+#: Largest number of input points accepted (a cable detector delivers far fewer).
+MAX_POINTS = 2_000_000
+#: Largest number of samples after resampling.
+MAX_SAMPLES = 2_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class Configuration:
+    """A cable as the sequence of graph vertices it passes through.
+
+    Attributes:
+        vertices: the configuration: repeats collapsed, slack reduced.
+        unreduced: repeats collapsed, slack kept.
+        samples_m: (N, 3) evenly resampled cable points, world frame [m].
+        sample_vertices: (N,) vertex of each sample.
+        arc_length_m: (N,) arc length of each sample from the first [m].
+        spans: for each element of ``vertices``, the ``(start, stop)`` sample range it covers
+            (slack folded into it included).
+    """
+
+    vertices: tuple[int, ...]
+    unreduced: tuple[int, ...]
+    samples_m: np.ndarray
+    sample_vertices: np.ndarray
+    arc_length_m: np.ndarray
+    spans: tuple[tuple[int, int], ...]
+
+    def __len__(self) -> int:
+        return len(self.vertices)
+
+    @property
+    def length_m(self) -> float:
+        """Cable length [m]."""
+        return float(self.arc_length_m[-1]) if len(self.arc_length_m) else 0.0
+
+    def tangent_at(self, sample: int) -> np.ndarray:
+        """Unit tangent of the cable at sample index ``sample``."""
+        n = len(self.samples_m)
+        a, b = max(sample - 1, 0), min(sample + 1, n - 1)
+        d = self.samples_m[b] - self.samples_m[a]
+        norm = float(np.linalg.norm(d))
+        return d / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class EncodeOptions:
+    """Options of :func:`encode`.
+
+    Attributes:
+        spacing_m: resampling step along the cable [m].
+        reduce_slack: reduce ``x y x -> x`` (the unreduced walk is kept either way).
+        method: cell location method, ``"aabb"`` (numpy bounding-box culling, the default,
+            faster in ``benchmarks/bench_encoding.py``) or ``"fcl"`` (python-fcl broad phase).
+        max_refine_depth: bisections of a segment whose end cells are not adjacent.
+        tol: tolerances (``penetration_m`` is the perception-noise allowance).
+    """
+
+    spacing_m: float = 0.002
+    reduce_slack: bool = True
+    method: Literal["aabb", "fcl"] = "aabb"
+    max_refine_depth: int = 24
+    tol: Tolerances = TOL
+
+
+def read_cable(path: str | Path) -> np.ndarray:
+    """Read cable points from ``.npy``, ``.csv`` or ``.json``.
+
+    CSV: ``x,y,z`` rows, ``#`` comments, an optional header row. JSON: a list of ``[x, y, z]``
+    or ``{"points": [...]}``.
+
+    Raises:
+        EncodingError: the file is missing, of an unknown type or malformed.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise EncodingError(f"cable file {str(path)!r} does not exist")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npy":
+            points = np.load(path, allow_pickle=False)
+        elif suffix == ".csv":
+            rows = [
+                line
+                for line in path.read_text(encoding="utf-8").splitlines()
+                if line.strip() and not line.lstrip().startswith("#")
+            ]
+            if rows and not _is_numeric_row(rows[0]):
+                rows = rows[1:]
+            points = np.array([[float(v) for v in row.split(",")] for row in rows], dtype=float)
+        elif suffix == ".json":
+            data = json.loads(path.read_text(encoding="utf-8"))
+            if isinstance(data, dict):
+                data = data.get("points")
+            points = np.asarray(data, dtype=float)
+        else:
+            raise EncodingError(
+                f"cable file {path.name!r} has an unknown type; valid: .npy, .csv, .json"
+            )
+    except EncodingError:
+        raise
+    except (ValueError, TypeError, OSError, json.JSONDecodeError) as exc:
+        raise EncodingError(f"cannot read cable points from {str(path)!r}: {exc}") from exc
+    return validate_points(points, name=str(path))
+
+
+def _is_numeric_row(row: str) -> bool:
+    try:
+        [float(v) for v in row.split(",")]
+    except ValueError:
+        return False
+    return True
+
+
+def validate_points(points: object, *, name: str = "cable") -> np.ndarray:
+    """Check that ``points`` is a finite (N, 3) array with N >= 2 and N <= MAX_POINTS."""
+    try:
+        array = np.asarray(points, dtype=float)
+    except (ValueError, TypeError) as exc:
+        raise EncodingError(f"{name}: points must be an (N, 3) array of numbers: {exc}") from exc
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise EncodingError(f"{name}: points must have shape (N, 3), got {array.shape}")
+    if len(array) < 2:
+        raise EncodingError(f"{name}: a cable needs at least 2 points, got {len(array)}")
+    if len(array) > MAX_POINTS:
+        raise EncodingError(f"{name}: {len(array)} points exceed the limit of {MAX_POINTS}")
+    bad = ~np.isfinite(array).all(axis=1)
+    if bad.any():
+        raise EncodingError(
+            f"{name}: point {int(np.argmax(bad))} is not finite ({array[bad][0].tolist()}); "
+            f"all coordinates must be finite numbers in metres"
+        )
+    return array
+
+
+def resample(points_m: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Evenly spaced samples along the polyline, ends kept; returns ``(samples, arc_length)``."""
+    steps = np.linalg.norm(np.diff(points_m, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(steps)])
+    length = float(arc[-1])
+    if length <= 0:
+        raise EncodingError("the cable has zero length: all its points coincide")
+    count = max(int(np.ceil(length / spacing_m)) + 1, 2)
+    if count > MAX_SAMPLES:
+        raise EncodingError(
+            f"a {length:.3f} m cable at spacing {spacing_m} m needs {count} samples, above the "
+            f"limit of {MAX_SAMPLES}; use a larger spacing_m"
+        )
+    s = np.linspace(0.0, length, count)
+    keep = np.concatenate([[True], steps > 0])
+    arc_k, pts_k = arc[keep], points_m[keep]
+    samples = np.column_stack([np.interp(s, arc_k, pts_k[:, k]) for k in range(3)])
+    return samples, s
+
+
+def encode(
+    points_m: object,
+    graph: SpatialGraph,
+    *,
+    options: EncodeOptions | None = None,
+    locator: CellLocator | None = None,
+) -> Configuration:
+    """Encode a cable given as (N, 3) world points into its configuration on ``graph``.
+
+    Args:
+        points_m: (N, 3) points along the cable, world frame [m].
+        graph: the spatial graph of the work cell.
+        options: encoding options (``None``: defaults).
+        locator: a prebuilt cell locator for ``graph`` (built and cached on the graph if
+            ``None``).
+
+    Raises:
+        EncodingError: malformed points, or the cable passes through a fixture.
+    """
+    options = options or EncodeOptions()
+    if not (np.isfinite(options.spacing_m) and options.spacing_m > 0):
+        raise EncodingError(f"spacing_m must be a positive number, got {options.spacing_m}")
+    points = validate_points(points_m)
+    locator = locator or locator_for(graph, options.method)
+    samples, arc = resample(points, options.spacing_m)
+    vertices = locator.locate(samples, tol=options.tol)
+    samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
+    collapsed, run_starts = _runs(vertices)
+    if options.reduce_slack:
+        reduced, origin = reduce_slack_with_origin(collapsed)
+    else:
+        reduced, origin = collapsed, tuple(range(len(collapsed)))
+    starts = [run_starts[k] for k in origin] + [len(samples)]
+    spans = tuple((starts[k], starts[k + 1]) for k in range(len(reduced)))
+    return Configuration(
+        vertices=tuple(reduced),
+        unreduced=tuple(collapsed),
+        samples_m=samples,
+        sample_vertices=vertices,
+        arc_length_m=arc,
+        spans=spans,
+    )
+
+
+def _runs(vertices: np.ndarray) -> tuple[tuple[int, ...], list[int]]:
+    change = np.flatnonzero(np.diff(vertices)) + 1
+    starts = np.concatenate([[0], change]).astype(int)
+    return tuple(int(v) for v in vertices[starts]), starts.tolist()
+
+
+def _refine(
+    samples: np.ndarray,
+    arc: np.ndarray,
+    vertices: np.ndarray,
+    graph: SpatialGraph,
+    locator: CellLocator,
+    options: EncodeOptions,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Insert samples between consecutive samples whose cells are not adjacent."""
+    change = np.flatnonzero(vertices[1:] != vertices[:-1])
+    bad = [int(k) for k in change if not graph.has_edge(int(vertices[k]), int(vertices[k + 1]))]
+    if not bad:
+        return samples, arc, vertices
+    out_s, out_a, out_v = [samples], [arc], [vertices]
+    for k in bad:
+        extra = _bridge(
+            samples[k],
+            samples[k + 1],
+            int(vertices[k]),
+            int(vertices[k + 1]),
+            arc[k],
+            arc[k + 1],
+            graph,
+            locator,
+            options,
+            depth=0,
+        )
+        if extra:
+            pts, arcs, verts = zip(*extra, strict=True)
+            out_s.append(np.array(pts))
+            out_a.append(np.array(arcs))
+            out_v.append(np.array(verts))
+    all_s, all_a, all_v = np.vstack(out_s), np.concatenate(out_a), np.concatenate(out_v)
+    order = np.argsort(all_a, kind="stable")
+    return all_s[order], all_a[order], all_v[order]
+
+
+def _bridge(
+    p: np.ndarray,
+    q: np.ndarray,
+    a: int,
+    b: int,
+    s_p: float,
+    s_q: float,
+    graph: SpatialGraph,
+    locator: CellLocator,
+    options: EncodeOptions,
+    *,
+    depth: int,
+) -> list[tuple[np.ndarray, float, int]]:
+    """Samples strictly between p (in a) and q (in b) that make the walk a -> b adjacent."""
+    if a == b or graph.has_edge(a, b):
+        return []
+    if depth >= options.max_refine_depth or np.linalg.norm(q - p) < options.tol.merge_m:
+        path = _corner_path(p, q, a, b, graph, locator)
+        if path is None:
+            raise EncodingError(
+                f"the cable jumps from vertex {a} to the non-adjacent vertex {b} between "
+                f"{np.round(p, 5).tolist()} and {np.round(q, 5).tolist()} m (arc length "
+                f"{s_p:.4f} m); the decomposition may leave a gap there"
+            )
+        s_mid = (s_p + s_q) / 2
+        return [(0.5 * (p + q), s_mid, v) for v in path]
+    mid = 0.5 * (p + q)
+    s_mid = 0.5 * (s_p + s_q)
+    v = int(locator.locate(mid[None], tol=options.tol)[0])
+    left = _bridge(p, mid, a, v, s_p, s_mid, graph, locator, options, depth=depth + 1)
+    right = _bridge(mid, q, v, b, s_mid, s_q, graph, locator, options, depth=depth + 1)
+    return [*left, (mid, s_mid, v), *right]
+
+
+def _corner_path(
+    p: np.ndarray, q: np.ndarray, a: int, b: int, graph: SpatialGraph, locator: CellLocator
+) -> list[int] | None:
+    """Cells between ``a`` and ``b`` where the cable passes exactly through an edge or corner.
+
+    The shortest walk through the cells touching that point.
+    """
+    import networkx as nx
+
+    point = 0.5 * (p + q)
+    near = set(locator.cells_near(point, radius_m=1e-5)) | {a, b}
+    if OUTSIDE in (a, b):
+        near.add(OUTSIDE)
+    sub = graph.graph.subgraph(near)
+    try:
+        path = nx.shortest_path(sub, a, b)
+    except (nx.NetworkXNoPath, nx.NodeNotFound):
+        return None
+    return [int(v) for v in path[1:-1]]
+
+
+def configuration_from_string(text: str) -> tuple[int, ...]:
+    """Parse ``"-1 4 7 -1"`` or ``"-1,4,7,-1"`` into a vertex tuple."""
+    from polyroute.sequences import as_vertex_sequence
+
+    parts = text.replace(",", " ").split()
+    try:
+        return as_vertex_sequence([float(v) for v in parts], name="configuration")
+    except ValueError as exc:
+        raise EncodingError(f"cannot parse configuration {text!r}: {exc}") from exc
+
+
+def encode_many(
+    cables: Sequence[object], graph: SpatialGraph, *, options: EncodeOptions | None = None
+) -> list[Configuration]:
+    """Encode several cables with one shared locator."""
+    options = options or EncodeOptions()
+    locator = locator_for(graph, options.method)
+    return [encode(c, graph, options=options, locator=locator) for c in cables]
+
+
+__all__ = [
+    "Configuration",
+    "EncodeOptions",
+    "collapse_repeats",
+    "configuration_from_string",
+    "encode",
+    "encode_many",
+    "read_cable",
+    "resample",
+    "validate_points",
+]

@@ -1,0 +1,297 @@
+"""The spatial graph: cells as vertices, ``-1`` for the outside, edges where cells share a face.
+
+Adjacency is read from the geometry alone, so it serves every decomposition backend: two cells
+are joined when they have opposite, coincident facet planes whose face polygons overlap with
+positive area (the portal). A cell with a face on a side wall of the work volume is joined to
+``-1``. The top of the work volume is not the outside: a lifted cable counts as in the cell
+beneath it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+import shapely
+from shapely.geometry import MultiPoint, Polygon
+
+from polyroute.decomposition.base import ConvexCell, Decomposition
+from polyroute.errors import GraphError
+from polyroute.scene import WorkCell
+from polyroute.sequences import OUTSIDE
+from polyroute.tolerances import TOL, Tolerances
+from polyroute.transforms import inverse, transform_points
+
+
+@dataclass(frozen=True)
+class Portal:
+    """The shared face between two vertices.
+
+    Attributes:
+        u: the smaller vertex number (``-1`` for the outside).
+        v: the larger vertex number.
+        area_m2: area of the shared face [m^2].
+        centre_m: (3,) centre of the shared face, world frame [m].
+        normal: (3,) unit normal of the face pointing from ``u`` into ``v`` (for ``u = -1``,
+            from the outside into the cell).
+    """
+
+    u: int
+    v: int
+    area_m2: float
+    centre_m: np.ndarray
+    normal: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class SpatialGraph:
+    """Vertices ``-1 .. n-1`` (cells in decomposition order), edges with portals.
+
+    Attributes:
+        cells: the convex cells, cell ``k`` is vertex ``k``.
+        graph: networkx graph on the vertices; edge data ``area_m2`` and ``centre_m``.
+        portals: the portal of every edge, keyed ``(min(u, v), max(u, v))``.
+        tunnel_vertices: cells a gripper coming from above cannot reach.
+        fixture_pieces: the convex fixture pieces ``(fixture name, piece)``, world frame.
+        T_world_board: pose of the board frame.
+        work_bounds_board: (2, 3) work volume in the board frame [m].
+        derived: lazily built helpers for this graph (cell locators); not part of its value.
+    """
+
+    cells: tuple[ConvexCell, ...]
+    graph: nx.Graph
+    portals: dict[tuple[int, int], Portal]
+    tunnel_vertices: frozenset[int]
+    fixture_pieces: tuple[tuple[str, ConvexCell], ...] = ()
+    T_world_board: np.ndarray = field(default_factory=lambda: np.eye(4))
+    work_bounds_board: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    derived: dict[str, object] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def n_cells(self) -> int:
+        """Number of cells (vertices other than ``-1``)."""
+        return len(self.cells)
+
+    @property
+    def vertices(self) -> tuple[int, ...]:
+        """All vertex numbers, ``-1`` first."""
+        return (OUTSIDE, *range(len(self.cells)))
+
+    def has_vertex(self, vertex: int) -> bool:
+        """``vertex`` is ``-1`` or a cell number."""
+        return OUTSIDE <= int(vertex) < len(self.cells)
+
+    def check_vertex(self, vertex: int) -> None:
+        """Raise :class:`GraphError` unless ``vertex`` is in the graph."""
+        if not self.has_vertex(vertex):
+            raise GraphError(
+                f"vertex {vertex} is not in the graph; valid vertices are -1 (outside) and "
+                f"0..{len(self.cells) - 1}"
+            )
+
+    def has_edge(self, u: int, v: int) -> bool:
+        """``u`` and ``v`` share a face."""
+        return self.graph.has_edge(u, v)
+
+    def neighbors(self, vertex: int) -> tuple[int, ...]:
+        """Sorted neighbours of ``vertex``."""
+        self.check_vertex(vertex)
+        return tuple(sorted(self.graph.neighbors(vertex)))
+
+    def is_tunnel(self, vertex: int) -> bool:
+        """``vertex`` is a tunnel cell."""
+        return vertex in self.tunnel_vertices
+
+    def portal(self, u: int, v: int) -> Portal:
+        """The portal between adjacent ``u`` and ``v``."""
+        key = (min(u, v), max(u, v))
+        if key not in self.portals:
+            raise GraphError(f"vertices {u} and {v} are not adjacent; no portal between them")
+        return self.portals[key]
+
+    def is_walk(self, sequence: Sequence[int]) -> bool:
+        """Every two consecutive vertices of ``sequence`` are adjacent."""
+        return all(self.has_edge(a, b) for a, b in zip(sequence, sequence[1:], strict=False))
+
+    def outside_point(self, near_m: np.ndarray | None = None) -> np.ndarray:
+        """A world point just outside the side wall of the work volume (nearest ``near_m``)."""
+        lo, hi = self.work_bounds_board
+        centre = (lo + hi) / 2
+        p = centre if near_m is None else transform_points(inverse(self.T_world_board), near_m)
+        p = np.array(p, dtype=float).reshape(3)
+        gaps = np.array([p[0] - lo[0], hi[0] - p[0], p[1] - lo[1], hi[1] - p[1]])
+        side = int(np.argmin(gaps))
+        margin = 0.02 * float(max(hi[0] - lo[0], hi[1] - lo[1]))
+        axis, value = [
+            (0, lo[0] - margin),
+            (0, hi[0] + margin),
+            (1, lo[1] - margin),
+            (1, hi[1] + margin),
+        ][side]
+        p[axis] = value
+        p[2] = min(max(p[2], lo[2]), hi[2])
+        return transform_points(self.T_world_board, p[None])[0]
+
+    def representative_point(self, vertex: int, *, height_m: float = 0.0) -> np.ndarray:
+        """A world point to place a cable in ``vertex``.
+
+        The cell's centre at ``height_m`` above its floor (at most mid-height), or a point
+        beside the board for ``-1``.
+        """
+        self.check_vertex(vertex)
+        if vertex == OUTSIDE:
+            return self.outside_point()
+        cell = self.cells[vertex]
+        board_pts = transform_points(inverse(self.T_world_board), cell.vertices_m)
+        centre = transform_points(inverse(self.T_world_board), cell.centroid_m[None])[0]
+        z_lo, z_hi = board_pts[:, 2].min(), board_pts[:, 2].max()
+        centre[2] = min(z_lo + height_m, (z_lo + z_hi) / 2) if height_m > 0 else z_lo
+        return transform_points(self.T_world_board, centre[None])[0]
+
+
+def build_graph(
+    decomposition: Decomposition | Sequence[ConvexCell],
+    scene: WorkCell,
+    *,
+    tol: Tolerances = TOL,
+) -> SpatialGraph:
+    """Build the spatial graph of a decomposition of ``scene``.
+
+    Raises:
+        GraphError: there are no cells.
+    """
+    if isinstance(decomposition, Decomposition):
+        cells, pieces = decomposition.cells, decomposition.fixture_pieces
+    else:
+        cells, pieces = tuple(decomposition), ()
+    if not cells:
+        raise GraphError("cannot build a spatial graph from zero cells")
+    faces = [_cell_faces(cell, tol.plane_m) for cell in cells]
+    graph = nx.Graph()
+    graph.add_nodes_from([OUTSIDE, *range(len(cells))])
+    portals: dict[tuple[int, int], Portal] = {}
+    for a, b in _candidate_pairs(cells, tol.plane_m):
+        portal = _shared_face(a, b, faces[a], faces[b], tol)
+        if portal is not None:
+            portals[(a, b)] = portal
+    for k, portal in _outside_portals(faces, scene, tol).items():
+        portals[(OUTSIDE, k)] = portal
+    for (u, v), portal in sorted(portals.items()):
+        graph.add_edge(u, v, area_m2=portal.area_m2, centre_m=portal.centre_m)
+    tunnels = frozenset(k for k, cell in enumerate(cells) if cell.is_tunnel)
+    return SpatialGraph(
+        cells=tuple(cells),
+        graph=graph,
+        portals=portals,
+        tunnel_vertices=tunnels,
+        fixture_pieces=tuple(pieces),
+        T_world_board=np.array(scene.T_world_board, dtype=float),
+        work_bounds_board=scene.work_bounds_board,
+    )
+
+
+@dataclass(frozen=True)
+class _Face:
+    normal: np.ndarray
+    offset: float
+    points: np.ndarray  # (k, 3) vertices of the cell on this plane
+
+
+def _cell_faces(cell: ConvexCell, plane_tol: float) -> list[_Face]:
+    values = cell.vertices_m @ cell.equations[:, :3].T + cell.equations[:, 3]
+    faces = []
+    for h, plane in enumerate(cell.equations):
+        on_plane = np.abs(values[:, h]) <= plane_tol
+        if on_plane.sum() >= 3:
+            faces.append(_Face(plane[:3], float(plane[3]), cell.vertices_m[on_plane]))
+    return faces
+
+
+def _candidate_pairs(cells: Sequence[ConvexCell], tol_m: float) -> Iterable[tuple[int, int]]:
+    bounds = np.array([c.bounds_m for c in cells])
+    lo, hi = bounds[:, 0] - tol_m, bounds[:, 1] + tol_m
+    touching = np.all(lo[:, None, :] <= hi[None, :, :], axis=2) & np.all(
+        lo[None, :, :] <= hi[:, None, :], axis=2
+    )
+    a_idx, b_idx = np.nonzero(np.triu(touching, k=1))
+    return zip(a_idx.tolist(), b_idx.tolist(), strict=True)
+
+
+def _plane_basis(normal: np.ndarray) -> np.ndarray:
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(normal, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(normal, e1)])
+
+
+def _polygon(points: np.ndarray, basis: np.ndarray) -> Polygon | None:
+    hull = MultiPoint(points @ basis.T).convex_hull
+    return hull if isinstance(hull, Polygon) else None
+
+
+def _overlap_portal(
+    u: int,
+    v: int,
+    normal: np.ndarray,
+    offset: float,
+    pts_u: np.ndarray,
+    pts_v: np.ndarray,
+    tol: Tolerances,
+) -> Portal | None:
+    basis = _plane_basis(normal)
+    poly_u, poly_v = _polygon(pts_u, basis), _polygon(pts_v, basis)
+    if poly_u is None or poly_v is None:
+        return None
+    shared = shapely.intersection(poly_u, poly_v)
+    if shared.area <= tol.contact_area_m2:
+        return None
+    c2 = np.asarray(shared.centroid.coords[0])
+    centre = c2 @ basis - offset * normal
+    return Portal(u=u, v=v, area_m2=float(shared.area), centre_m=centre, normal=normal.copy())
+
+
+def _shared_face(
+    a: int, b: int, faces_a: list[_Face], faces_b: list[_Face], tol: Tolerances
+) -> Portal | None:
+    best: Portal | None = None
+    for fa in faces_a:
+        for fb in faces_b:
+            if np.dot(fa.normal, fb.normal) > -1 + 1e-9 or abs(fa.offset + fb.offset) > tol.plane_m:
+                continue
+            portal = _overlap_portal(a, b, fa.normal, fa.offset, fa.points, fb.points, tol)
+            if portal is not None and (best is None or portal.area_m2 > best.area_m2):
+                best = portal
+    return best
+
+
+def _outside_portals(
+    faces: list[list[_Face]], scene: WorkCell, tol: Tolerances
+) -> dict[int, Portal]:
+    lo, hi = scene.work_bounds_board
+    R, t = scene.T_world_board[:3, :3], scene.T_world_board[:3, 3]
+    sides = []  # outward world normal and offset of each side wall
+    for axis, sign, value in ((0, -1, lo[0]), (0, 1, hi[0]), (1, -1, lo[1]), (1, 1, hi[1])):
+        n_board = np.zeros(3)
+        n_board[axis] = sign
+        normal = R @ n_board
+        point = R @ (n_board * abs(value)) + t
+        sides.append((normal, -float(normal @ point)))
+    portals: dict[int, Portal] = {}
+    for k, cell_faces in enumerate(faces):
+        for face in cell_faces:
+            for normal, offset in sides:
+                if (
+                    np.dot(face.normal, normal) < 1 - 1e-9
+                    or abs(face.offset - offset) > tol.plane_m
+                ):
+                    continue
+                portal = _overlap_portal(
+                    OUTSIDE, k, -normal, -offset, face.points, face.points, tol
+                )
+                if portal is not None:
+                    previous = portals.get(k)
+                    if previous is None or portal.area_m2 > previous.area_m2:
+                        portals[k] = portal
+    return portals
