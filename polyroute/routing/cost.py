@@ -9,7 +9,9 @@ For the element at 0-based index ``k`` of a sequence of length ``L``::
 * replace current ``i`` by goal ``j``: ``1 + extra_current(i) + extra_goal(j)``, or ``0`` when
   they match
 * ``s_i`` and ``g_j`` match when they are the same vertex; two ``-1`` (outside) match only when the
-  neighbours of ``s_i`` and of ``g_j`` in their own sequences share a vertex.
+  neighbours of ``s_i`` and of ``g_j`` in their own sequences share a vertex. One completion of
+  the rule: two lone ``(-1,)`` sequences (the whole cable outside, no neighbours at all) match, so
+  that the distance of every configuration to itself is 0.
 
 Everything here is plain Python on tuples; the dynamic programmes live in
 :mod:`polyroute.routing.dp`.
@@ -54,7 +56,16 @@ def elements_match(current: Sequence[int], i: int, goal: Sequence[int], j: int) 
         return False
     if current[i] != OUTSIDE:
         return True
-    return not neighbours(current, i).isdisjoint(neighbours(goal, j))
+    return _outside_pair(neighbours(current, i), neighbours(goal, j))
+
+
+def _outside_pair(near_i: frozenset[int], near_j: frozenset[int]) -> bool:
+    """Whether two ``-1`` with these neighbours match.
+
+    They match when the neighbours share a vertex, or when both have none (each sequence is the
+    lone ``(-1,)``: the whole cable outside).
+    """
+    return not near_i.isdisjoint(near_j) or not (near_i or near_j)
 
 
 def outside_matches(current: Sequence[int], goal: Sequence[int]) -> dict[int, frozenset[int]]:
@@ -63,7 +74,7 @@ def outside_matches(current: Sequence[int], goal: Sequence[int]) -> dict[int, fr
     out: dict[int, frozenset[int]] = {}
     for j in _positions(goal, OUTSIDE):
         near = neighbours(goal, j)
-        out[j] = frozenset(i for i, n_i in cur_out if not n_i.isdisjoint(near))
+        out[j] = frozenset(i for i, n_i in cur_out if _outside_pair(n_i, near))
     return out
 
 

@@ -1,0 +1,359 @@
+"""Tests of polyroute.routing against the independent reference in tests/routing_reference.py."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+import routing_reference as ref  # noqa: E402
+
+from polyroute.errors import PolyrouteError, RoutingError  # noqa: E402
+from polyroute.routing import (  # noqa: E402
+    EditAction,
+    EditPlan,
+    dp,  # noqa: E402
+    edit_distance,
+    is_unit_cost,
+    plan_route,
+    tunnel_extra,
+)
+from polyroute.routing.cost import Problem  # noqa: E402
+
+FIGURE5 = (-1, 1, 27, 28, 11, 4, 1, 6, 4, 15, 6, 9, -1)
+
+
+def profile(max_examples: int) -> settings:
+    """Reproducible, database-free hypothesis settings."""
+    return settings(
+        max_examples=max_examples,
+        derandomize=True,
+        database=None,
+        deadline=None,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+
+
+vertex = st.integers(min_value=-1, max_value=4)
+sequence = st.lists(vertex, max_size=12)
+tiny = st.lists(vertex, max_size=5)
+tunnel_set = st.frozensets(st.integers(min_value=0, max_value=4), max_size=3)
+
+
+def check_plan(plan: EditPlan) -> None:
+    """Invariants every plan satisfies."""
+    assert plan.cost == sum(a.cost for a in plan.actions)
+    assert ref.replay(plan.current, plan.actions) == plan.goal
+    assert [a.i for a in plan.actions if a.i is not None] == list(range(len(plan.current)))
+    assert [a.j for a in plan.actions if a.j is not None] == list(range(len(plan.goal)))
+    for a in plan.actions:
+        assert a.op in ("keep", "replace", "remove", "insert")
+        assert (a.i is None) == (a.op == "insert") == (a.vertex_from is None)
+        assert (a.j is None) == (a.op == "remove") == (a.vertex_to is None)
+        if a.i is not None:
+            assert a.vertex_from == plan.current[a.i]
+        if a.j is not None:
+            assert a.vertex_to == plan.goal[a.j]
+        assert (a.cost == 0) == (a.op == "keep")
+
+
+def as_ref(plan: EditPlan) -> list[tuple]:
+    return [(a.op, a.i, a.j, a.cost) for a in plan.actions]
+
+
+# --- against the reference --------------------------------------------------------------------
+
+
+@profile(2500)
+@given(sequence, sequence, tunnel_set, st.booleans())
+def test_matches_reference_exactly(current, goal, tunnels, directed):
+    plan = plan_route(current, goal, tunnels=tunnels, directed=directed, reduce_slack=False)
+    cost, rev, used_goal, alignment = ref.route(current, goal, tunnels, directed)
+    assert (plan.cost, plan.reversed, plan.goal) == (cost, rev, used_goal)
+    assert as_ref(plan) == alignment  # same alignment: the tie rule is the documented one
+    assert edit_distance(current, goal, tunnels=tunnels, directed=directed, reduce_slack=False) == (
+        cost
+    )
+    check_plan(plan)
+
+
+@profile(800)
+@given(sequence, sequence, tunnel_set, st.booleans())
+def test_with_slack_reduction(current, goal, tunnels, directed):
+    from polyroute.sequences import reduce_slack
+
+    plan = plan_route(current, goal, tunnels=tunnels, directed=directed)
+    assert plan.current == reduce_slack(current)
+    cost, rev, used_goal, _ = ref.route(plan.current, reduce_slack(goal), tunnels, directed)
+    assert (plan.cost, plan.reversed, plan.goal) == (cost, rev, used_goal)
+    check_plan(plan)
+
+
+@profile(400)
+@given(tiny, tiny, tunnel_set)
+def test_minimal_by_brute_force(current, goal, tunnels):
+    plan = plan_route(current, goal, tunnels=tunnels, directed=True, reduce_slack=False)
+    assert plan.cost == ref.brute_force(tuple(current), tuple(goal), tunnels)
+
+
+@profile(60)
+@given(
+    st.lists(st.integers(-1, 6), min_size=45, max_size=70),
+    st.lists(st.integers(-1, 6), min_size=45, max_size=70),
+    st.frozensets(st.integers(0, 6), min_size=1, max_size=3),
+    st.booleans(),
+)
+def test_numpy_kernel_matches_reference(current, goal, tunnels, directed):
+    # (n + 1) * (m + 1) > PYTHON_MAX_CELLS: the numpy kernel and its bound are used.
+    plan = plan_route(current, goal, tunnels=tunnels, directed=directed, reduce_slack=False)
+    cost, rev, used_goal, alignment = ref.route(current, goal, tunnels, directed)
+    assert (plan.cost, plan.reversed, plan.goal) == (cost, rev, used_goal)
+    assert as_ref(plan) == alignment
+    check_plan(plan)
+
+
+@profile(300)
+@given(sequence, sequence, tunnel_set)
+def test_kernels_agree(current, goal, tunnels):
+    problem = Problem.build(tuple(current), tuple(goal), tunnels)
+    c_py, rows = dp.python_dp(problem, store=True)
+    c_np, mat = dp.numpy_dp(problem, store=True)
+    assert c_py == c_np
+    assert np.array_equal(np.asarray(rows), mat)
+    assert dp.backtrace(problem, rows) == dp.backtrace(problem, mat)
+    if problem.is_unit_cost:
+        c_bp, state = dp.bitparallel(dp.column_masks(problem), len(current), store=True)
+        assert c_bp == c_py
+        assert dp.bitparallel_backtrace(problem, state, c_bp) == dp.backtrace(problem, rows)
+    for bound in (c_py, c_py + 1):
+        assert dp.python_dp(problem, store=False, bound=bound)[0] == (
+            None if c_py >= bound else c_py
+        )
+        assert dp.numpy_dp(problem, store=False, bound=bound)[0] == (
+            None if c_py >= bound else c_py
+        )
+
+
+@profile(500)
+@given(st.lists(st.integers(0, 4), max_size=15), st.lists(st.integers(0, 4), max_size=15))
+def test_unit_costs_are_levenshtein(current, goal):
+    assert is_unit_cost(current, goal, reduce_slack=False)
+    d = edit_distance(current, goal, directed=True, reduce_slack=False)
+    assert d == ref.levenshtein(current, goal)
+    assert plan_route(current, goal, directed=True, reduce_slack=False).cost == d
+
+
+def test_unit_costs_agree_with_rapidfuzz():
+    levenshtein = pytest.importorskip("rapidfuzz.distance.Levenshtein")
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        a = rng.integers(0, 5, size=rng.integers(0, 40)).tolist()
+        b = rng.integers(0, 5, size=rng.integers(0, 40)).tolist()
+        assert edit_distance(a, b, directed=True, reduce_slack=False) == levenshtein.distance(a, b)
+
+
+def test_large_unit_and_tunnel_inputs_against_reference():
+    rng = np.random.default_rng(3)
+    for tunnels in (frozenset(), frozenset({2, 5})):
+        a = rng.integers(-1, 8, size=130).tolist()
+        b = rng.integers(-1, 8, size=110).tolist()
+        for directed in (True, False):
+            plan = plan_route(a, b, tunnels=tunnels, directed=directed, reduce_slack=False)
+            cost, rev, used_goal, alignment = ref.route(a, b, tunnels, directed)
+            assert (plan.cost, plan.reversed, as_ref(plan)) == (cost, rev, alignment)
+
+
+# --- properties -------------------------------------------------------------------------------
+
+
+@profile(500)
+@given(sequence, tunnel_set, st.booleans())
+def test_distance_to_itself_is_zero(current, tunnels, directed):
+    plan = plan_route(current, current, tunnels=tunnels, directed=directed)
+    assert plan.cost == 0 and not plan.reversed
+    assert all(a.op == "keep" for a in plan.actions)
+
+
+@profile(500)
+@given(sequence, sequence, tunnel_set)
+def test_undirected_never_dearer(current, goal, tunnels):
+    directed = edit_distance(current, goal, tunnels=tunnels, directed=True)
+    undirected = edit_distance(current, goal, tunnels=tunnels, directed=False)
+    assert undirected <= directed
+
+
+@profile(500)
+@given(sequence, tunnel_set)
+def test_reversed_goal_costs_nothing_undirected(current, tunnels):
+    plan = plan_route(current, current[::-1], tunnels=tunnels)
+    assert plan.cost == 0
+    reduced = plan.current
+    assert plan.reversed == (reduced != reduced[::-1])
+
+
+@profile(200)
+@given(sequence, sequence, tunnel_set, st.booleans())
+def test_deterministic(current, goal, tunnels, directed):
+    kwargs = {"tunnels": tunnels, "directed": directed}
+    assert plan_route(current, goal, **kwargs) == plan_route(list(current), list(goal), **kwargs)
+
+
+# --- fixed cases: the documented tie rule -----------------------------------------------------
+
+
+def ops(plan):
+    return [(a.op, a.i, a.j) for a in plan.actions]
+
+
+def test_documented_alignments():
+    p = plan_route([1, 2, 3], [1, 3], directed=True, reduce_slack=False)
+    assert ops(p) == [("keep", 0, 0), ("remove", 1, None), ("keep", 2, 1)]
+    # Two replacements and remove+keep+insert both cost 2: the diagonal wins.
+    p = plan_route([1, 2], [2, 1], directed=True)
+    assert ops(p) == [("replace", 0, 0), ("replace", 1, 1)]
+    # Removals and insertions come as late as possible among the optimal alignments.
+    p = plan_route([1, 2], [3], directed=True)
+    assert ops(p) == [("remove", 0, None), ("replace", 1, 0)]
+    p = plan_route([3], [1, 2], directed=True)
+    assert ops(p) == [("insert", None, 0), ("replace", 0, 1)]
+
+
+def test_figure5_example():
+    # The worked example of docs/routing.md.
+    goal = (-1, 1, 27, 5, 11, 4, 6, 15, 9, -1)
+    plan = plan_route(FIGURE5, goal, tunnels=[5])
+    assert plan.cost == 10 and not plan.reversed
+    assert [(a.op, a.i, a.j, a.vertex_from, a.vertex_to, a.cost) for a in plan.edits] == [
+        ("replace", 3, 3, 28, 5, 7),
+        ("remove", 6, None, 1, None, 1),
+        ("remove", 8, None, 4, None, 1),
+        ("remove", 10, None, 6, None, 1),
+    ]
+    check_plan(plan)
+    # With 6 a tunnel too, removing the 6 at index 10 of 13 costs 1 + 2 * 2.
+    assert plan_route(FIGURE5, goal, tunnels=[5, 6]).cost == 14
+
+
+def test_tunnel_extra():
+    assert [tunnel_extra(k, 5) for k in range(5)] == [0, 2, 4, 2, 0]
+    p = plan_route([1, 7, 2], [1, 2], tunnels=[7], directed=True)
+    assert p.cost == 3 and p.edits[0].op == "remove"
+    assert not is_unit_cost([1, 7, 2], [1, 2], tunnels=[7])
+    assert is_unit_cost([7, 1, 2], [1, 2, 7], tunnels=[7])  # tunnels at the ends cost 1
+
+
+def test_outside_rule():
+    # Both -1 are next to 1: they match. The second pair has no common neighbour.
+    assert plan_route([-1, 1, 2], [-1, 1, 3], directed=True).cost == 1
+    assert plan_route([-1, 1, 2], [-1, 3, 2], directed=True).cost == 2
+    assert plan_route([2, -1, 3], [4, -1, 2], directed=True).cost == 2
+
+
+# --- edge cases -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("current", "goal", "cost"),
+    [
+        ([], [], 0),
+        ([], [1, 2, 3], 3),
+        ([1, 2, 3], [], 3),
+        ([5], [5], 0),
+        ([5], [6], 1),
+        ([-1], [-1], 0),  # two lone -1 match (the documented completion of the outside rule)
+        ([-1], [-1, 2], 2),
+        ([-1, 1, -1], [-1, 2, -1], 0),  # both reduce to (-1,): slack x y x
+        ([-1, 1, -1], [-1, 1, 2, -1], 4),  # the lone -1 matches neither end of the goal
+    ],
+)
+def test_edge_cases(current, goal, cost):
+    plan = plan_route(current, goal)
+    assert plan.cost == cost
+    check_plan(plan)
+
+
+def test_empty_with_tunnels():
+    plan = plan_route([], [1, 9, 2], tunnels=[9])
+    assert plan.cost == 5 and [a.op for a in plan.actions] == ["insert"] * 3
+
+
+class FakeGraph:
+    def __init__(self, n, tunnels=()):
+        self.vertices = (-1, *range(n))
+        self.tunnel_vertices = frozenset(tunnels)
+
+    def has_vertex(self, v):
+        return v in self.vertices
+
+
+class FakeConfiguration:
+    def __init__(self, vertices):
+        self.vertices = tuple(vertices)
+
+
+def test_graph_tunnels_and_configuration_objects():
+    g = FakeGraph(10, tunnels=[7])
+    plan = plan_route(FakeConfiguration([1, 7, 2]), FakeConfiguration([1, 2]), graph=g)
+    assert plan.cost == 3 and plan.tunnels == frozenset({7})
+    plan = plan_route([1, 7, 2], [1, 2], graph=g, tunnels=[1])
+    assert plan.tunnels == frozenset({1, 7})
+
+
+def test_unknown_vertex_lists_valid_range():
+    with pytest.raises(RoutingError, match=r"goal\[1\] = 12 .*-1 \(outside\) and 0\.\.9"):
+        plan_route([1, 2], [1, 12], graph=FakeGraph(10))
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [[1, math.nan], [1, 2.5], [1, "x"], [1, -2], [True, 1], "1 2", None, 3, [1, None]],
+)
+def test_bad_input_raises_routing_error(bad):
+    with pytest.raises(RoutingError) as info:
+        plan_route(bad, [1])
+    assert isinstance(info.value, PolyrouteError)
+    with pytest.raises(RoutingError):
+        edit_distance([1], bad)
+
+
+def test_integral_floats_and_numpy_are_accepted():
+    assert plan_route(np.array([1, 2, 3]), [1.0, 2.0, 4.0]).cost == 1
+    assert plan_route([np.int64(1), 2], [1, 2]).cost == 0
+
+
+def test_values_are_frozen():
+    plan = plan_route([1, 2], [1, 3])
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        plan.cost = 0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        plan.actions[0].op = "remove"
+    assert plan.actions[1] == EditAction("replace", 1, 1, 2, 3, 1)
+    assert hash(plan.actions[1]) == hash(EditAction("replace", 1, 1, 2, 3, 1))
+
+
+def test_routing_does_not_load_heavy_backends():
+    code = textwrap.dedent(
+        """
+        import sys
+        import polyroute.routing as r
+        plan = r.plan_route([-1, 1, 27, 28, 11, -1], [-1, 1, 5, 11, -1], tunnels=[5])
+        assert plan.cost > 0
+        heavy = ("coacd", "fcl", "pinocchio", "meshcat", "trimesh", "mujoco")
+        print(",".join(m for m in heavy if m in sys.modules))
+        """
+    )
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == ""
