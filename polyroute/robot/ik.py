@@ -15,7 +15,9 @@ the caller's ``q_init``, the robot's home configuration, then seeded random conf
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +92,8 @@ class IKResult:
         error_rot_rad: remaining rotation error [rad].
         solve_time_s: wall-clock time of the solve [s].
         restarts: starts after the first one that were needed.
+        rejected: the pose was reached but the caller's ``accept`` test refused ``q`` (for
+            example: in collision); such a result is not a success.
     """
 
     q: np.ndarray
@@ -99,6 +103,12 @@ class IKResult:
     error_rot_rad: float
     solve_time_s: float
     restarts: int
+    rejected: bool = False
+
+    @property
+    def success(self) -> bool:
+        """Converged and accepted."""
+        return self.converged and not self.rejected
 
 
 def build_ik(
@@ -130,6 +140,7 @@ def solve_ik(
     q_init: np.ndarray | None = None,
     options: IKOptions | None = None,
     strict: bool = False,
+    accept: Callable[[np.ndarray], bool] | None = None,
 ) -> IKResult:
     """Find joint values that put ``options.frame`` (the TCP) at ``T_world_tcp``.
 
@@ -139,16 +150,28 @@ def solve_ik(
         q_init: first seed; seeding from the previous waypoint keeps the arm on one branch.
         options: solver settings.
         strict: raise :class:`NoSolutionFound` instead of returning an unconverged result.
+        accept: extra test of a converged ``q`` (e.g. collision-free); a start whose solution
+            fails it counts as failed and the next start is tried.
 
     Returns:
-        The converged result of the first start that converged, else the best one.
+        The result of the first start that converged (and passed ``accept``), else the best
+        attempt with ``success`` false.
     """
     return solve_problem(
-        robot, build_ik(robot, T_world_tcp, q_init=q_init, options=options), strict=strict
+        robot,
+        build_ik(robot, T_world_tcp, q_init=q_init, options=options),
+        strict=strict,
+        accept=accept,
     )
 
 
-def solve_problem(robot: RobotModel, problem: IKProblem, *, strict: bool = False) -> IKResult:
+def solve_problem(
+    robot: RobotModel,
+    problem: IKProblem,
+    *,
+    strict: bool = False,
+    accept: Callable[[np.ndarray], bool] | None = None,
+) -> IKResult:
     """Solve a problem made by :func:`build_ik` (see :func:`solve_ik`)."""
     pin = import_pinocchio()
     opts = problem.options
@@ -169,18 +192,18 @@ def solve_problem(robot: RobotModel, problem: IKProblem, *, strict: bool = False
         q, n, err_p, err_r = _descend(pin, robot, fid, target, seed, opts)
         iterations += n
         ok = err_p <= opts.tol_pos_m and err_r <= opts.tol_rot_rad
-        attempts.append(IKResult(q, ok, iterations, err_p, err_r, time.perf_counter() - t0, start))
-        if ok:
+        rejected = ok and accept is not None and not accept(q)
+        elapsed = time.perf_counter() - t0
+        attempts.append(IKResult(q, ok, iterations, err_p, err_r, elapsed, start, rejected))
+        if ok and not rejected:
             return attempts[-1]
-    best = min(attempts, key=lambda r: r.error_pos_m + 0.1 * r.error_rot_rad)
-    result = IKResult(
-        best.q,
-        False,
-        iterations,
-        best.error_pos_m,
-        best.error_rot_rad,
-        time.perf_counter() - t0,
-        opts.max_restarts,
+    # best attempt: a reached-but-rejected pose first, then the smallest pose error
+    best = min(attempts, key=lambda r: (not r.converged, r.error_pos_m + 0.1 * r.error_rot_rad))
+    result = dataclasses.replace(
+        best,
+        iterations=iterations,
+        solve_time_s=time.perf_counter() - t0,
+        restarts=opts.max_restarts,
     )
     if strict:
         raise NoSolutionFound(problem, [*attempts[:-1], result] if attempts else [result])
