@@ -74,15 +74,15 @@ class EncodeOptions:
     Attributes:
         spacing_m: resampling step along the cable [m].
         reduce_slack: reduce ``x y x -> x`` (the unreduced walk is kept either way).
-        method: cell location method, ``"aabb"`` (numpy bounding-box culling, the default,
-            faster in ``benchmarks/bench_encoding.py``) or ``"fcl"`` (python-fcl broad phase).
+        method: cell location method, ``"grid"`` (numpy voxel grid, the default, faster in
+            ``benchmarks/bench_encoding.py``) or ``"fcl"`` (python-fcl broad phase).
         max_refine_depth: bisections of a segment whose end cells are not adjacent.
         tol: tolerances (``penetration_m`` is the perception-noise allowance).
     """
 
     spacing_m: float = 0.002
     reduce_slack: bool = True
-    method: Literal["aabb", "fcl"] = "aabb"
+    method: Literal["grid", "fcl"] = "grid"
     max_refine_depth: int = 24
     tol: Tolerances = TOL
 

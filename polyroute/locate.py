@@ -2,8 +2,8 @@
 
 Two interchangeable methods give identical answers; ``benchmarks/bench_encoding.py`` times them:
 
-- ``aabb``: numpy culls candidate cells by bounding box, then exact half-space containment
-  decides (padded plane arrays, fully vectorised, in chunks to bound memory);
+- ``grid``: a uniform voxel grid over the cells' bounding boxes lists candidate cells, then
+  exact half-space containment decides (padded plane arrays, vectorised, in chunks);
 - ``fcl``: python-fcl's dynamic AABB tree broad phase yields the candidates, then the same exact
   containment decides.
 
@@ -170,8 +170,61 @@ class _Base:
         return [int(k) for k in np.flatnonzero(vals <= radius_m)]
 
 
-class AabbLocator(_Base):
-    """Bounding-box culling in numpy, then exact containment."""
+class GridLocator(_Base):
+    """A uniform voxel grid over the cells' bounds lists candidate cells; exact containment
+    then decides, vectorised over (points x candidates x planes)."""
+
+    def __init__(self, graph: SpatialGraph, *, voxels_per_cell: float = 32.0) -> None:
+        super().__init__(graph)
+        pad = TOL.penetration_m + 1e-6
+        self.grid_lo = self.lo.min(axis=0) - pad
+        extent = self.hi.max(axis=0) + pad - self.grid_lo
+        target = max(voxels_per_cell * len(self.lo), 1.0)
+        size = float(np.cbrt(np.prod(extent) / target))
+        self.dims = np.maximum(np.ceil(extent / size).astype(np.int64), 1)
+        self.voxel_m = extent / self.dims
+        buckets: list[list[int]] = [[] for _ in range(int(np.prod(self.dims)))]
+        first = np.clip(((self.lo - pad - self.grid_lo) // self.voxel_m).astype(int), 0, None)
+        last = np.minimum(
+            ((self.hi + pad - self.grid_lo) // self.voxel_m).astype(int), self.dims - 1
+        )
+        for k in range(len(self.lo)):
+            ix, iy, iz = (np.arange(first[k, a], last[k, a] + 1) for a in range(3))
+            flat = (ix[:, None, None] * self.dims[1] + iy[None, :, None]) * self.dims[2] + iz[
+                None, None, :
+            ]
+            for f in flat.ravel():
+                buckets[int(f)].append(k)
+        width = max(max((len(b) for b in buckets), default=1), 1)
+        self.table = np.full((len(buckets), width), -1, dtype=np.int64)
+        for f, bucket in enumerate(buckets):
+            self.table[f, : len(bucket)] = bucket
+
+    def _deepest(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
+        if pad > TOL.penetration_m + 1e-6:
+            return super()._deepest(points, pad)
+        cell = np.clip(((points - self.grid_lo) // self.voxel_m).astype(np.int64), 0, self.dims - 1)
+        flat = (cell[:, 0] * self.dims[1] + cell[:, 1]) * self.dims[2] + cell[:, 2]
+        candidates = self.table[flat]  # (N, K), -1 padded, row-major keeps points grouped
+        p_idx, k_idx = np.nonzero(candidates >= 0)
+        c_idx = candidates[p_idx, k_idx]
+        planes = self.planes[c_idx]
+        vals = (np.matmul(planes[:, :, :3], points[p_idx, :, None])[:, :, 0] + planes[:, :, 3]).max(
+            axis=1
+        )
+        best = np.full(len(points), -1, dtype=np.int64)
+        best_val = np.full(len(points), np.inf)
+        if not len(p_idx):
+            return best, best_val
+        starts = np.flatnonzero(np.concatenate([[True], p_idx[1:] != p_idx[:-1]]))
+        group_min = np.minimum.reduceat(vals, starts)
+        owners = p_idx[starts]
+        is_min = vals == np.repeat(group_min, np.diff(np.append(starts, len(vals))))
+        hit = np.flatnonzero(is_min)
+        first = hit[np.concatenate([[True], p_idx[hit][1:] != p_idx[hit][:-1]])]
+        best[owners] = c_idx[first]
+        best_val[owners] = group_min
+        return best, best_val
 
     def _candidates(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
         hit = np.all(points[:, None, :] >= self.lo[None] - pad, axis=2) & np.all(
@@ -219,14 +272,14 @@ class FclLocator(_Base):
         return np.array(p_idx, dtype=np.int64), np.array(c_idx, dtype=np.int64)
 
 
-def locator_for(graph: SpatialGraph, method: Literal["aabb", "fcl"] = "aabb") -> CellLocator:
+def locator_for(graph: SpatialGraph, method: Literal["grid", "fcl"] = "grid") -> CellLocator:
     """The locator of ``graph`` for ``method``, built once and kept on the graph."""
     key = f"locator:{method}"
     if key not in graph.derived:
-        if method == "aabb":
-            graph.derived[key] = AabbLocator(graph)
+        if method == "grid":
+            graph.derived[key] = GridLocator(graph)
         elif method == "fcl":
             graph.derived[key] = FclLocator(graph)
         else:
-            raise EncodingError(f"unknown location method {method!r}; valid: aabb, fcl")
+            raise EncodingError(f"unknown location method {method!r}; valid: grid, fcl")
     return graph.derived[key]
