@@ -171,8 +171,10 @@ class _Base:
 
 
 class GridLocator(_Base):
-    """A uniform voxel grid over the cells' bounds lists candidate cells; exact containment
-    then decides, vectorised over (points x candidates x planes)."""
+    """A uniform voxel grid over the cells' bounds lists the candidate cells.
+
+    Exact containment then decides, vectorised over (point, candidate) pairs and planes.
+    """
 
     def __init__(self, graph: SpatialGraph, *, voxels_per_cell: float = 32.0) -> None:
         super().__init__(graph)
