@@ -1,0 +1,105 @@
+"""The ``polyroute plan`` subcommand, run in-process through ``polyroute.cli.main``."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import pytest
+
+import polyroute.cli as cli
+
+FIGURE5 = "-1 1 27 28 11 4 1 6 4 15 6 9 -1"
+GOAL = "-1 1 27 5 11 4 6 15 9 -1"
+
+
+@pytest.fixture(autouse=True)
+def only_plan(monkeypatch):
+    # Other subcommands are written in parallel; register only this one so these tests do not
+    # depend on them.
+    monkeypatch.setattr(cli, "COMMANDS", ("plan",))
+
+
+def test_table(capsys):
+    assert cli.main(["plan", "--current", FIGURE5, "--goal", GOAL, "--tunnels", "5"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split() == ["step", "op", "i", "j", "from", "to", "cost"]
+    assert out[4].split() == ["4", "replace", "3", "3", "28", "5", "7"]
+    assert out[7].split() == ["7", "remove", "6", "-", "1", "-", "1"]
+    assert out[-1].startswith("total cost: 10   reversed: no")
+
+
+def test_json_is_stable(capsys):
+    args = ["plan", "--current=-1,1,2,3,-1", "--goal", "-1 3 2 1 -1", "--json"]
+    assert cli.main(args) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert list(result) == ["cost", "reversed", "directed", "current", "goal", "tunnels", "actions"]
+    assert result["cost"] == 0 and result["reversed"] is True
+    assert result["goal"] == [-1, 1, 2, 3, -1]
+    assert result["actions"][0] == {
+        "op": "keep", "i": 0, "j": 0, "vertex_from": -1, "vertex_to": -1, "cost": 0
+    }  # fmt: skip
+
+
+def test_directed_and_keep_slack(capsys):
+    args = ["plan", "--current", "1 2 1 3", "--goal", "3 1", "--json"]
+    assert cli.main(args) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["current"] == [1, 3] and result["cost"] == 0 and result["reversed"]
+    assert cli.main([*args, "--directed", "--keep-slack"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["current"] == [1, 2, 1, 3] and result["directed"] and not result["reversed"]
+    assert result["cost"] == 3
+
+
+def test_bad_vertex_is_an_error(capsys):
+    assert cli.main(["plan", "--current", "1 x", "--goal", "1"]) == 1
+    assert "'x' is not an integer" in capsys.readouterr().err
+    assert cli.main(["plan", "--current", "1 -3", "--goal", "1"]) == 1
+    assert "below -1" in capsys.readouterr().err
+
+
+def test_usage_errors(capsys):
+    assert cli.main(["plan", "--current", "1"]) == 2
+    assert cli.main(["plan", "--batch", "-", "--current", "1"]) == 2
+    assert cli.main(["plan", "--batch", "/nonexistent/cases.jsonl"]) == 2
+    assert "cannot read batch file" in capsys.readouterr().err
+
+
+def test_batch(tmp_path, capsys):
+    lines = [
+        '{"current": [-1, 1, 2, -1], "goal": [-1, 2, 1, -1]}',
+        "not json",
+        '{"current": [1, NaN], "goal": [1]}',
+        "",
+        '{"goal": [1], "id": "b"}',
+        '{"current": [1, 2.5], "goal": [1]}',
+        '{"current": [1, 7, 2], "goal": [1, 2], "tunnels": [7], "directed": true, "id": 3}',
+        '{"current": [1], "goal": [1], "directed": "yes"}',
+        '{"current": [1], "goal": [1], "tunels": [2]}',
+        "[1, 2]",
+    ]
+    path = tmp_path / "cases.jsonl"
+    path.write_text("\n".join(lines) + "\n")
+    assert cli.main(["plan", "--batch", str(path)]) == 1
+    captured = capsys.readouterr()
+    out = [json.loads(x) for x in captured.out.splitlines()]
+    assert [r["line"] for r in out] == [1, 2, 3, 5, 6, 7, 8, 9, 10]
+    assert out[0]["cost"] == 0 and out[0]["reversed"]
+    assert "not valid JSON" in out[1]["error"]
+    assert "nan" in out[2]["error"].lower()
+    assert out[3]["id"] == "b" and "missing" in out[3]["error"]
+    assert "2.5 is not an integer" in out[4]["error"]
+    assert out[5]["id"] == 3 and out[5]["cost"] == 3 and out[5]["tunnels"] == [7]
+    assert "true or false" in out[6]["error"]
+    assert "unknown key" in out[7]["error"] and "tunnels" in out[7]["error"]
+    assert "JSON object" in out[8]["error"]
+    assert "7 case(s) failed" in captured.err
+
+
+def test_batch_all_ok_from_stdin(monkeypatch, capsys):
+    cases = "\n".join(json.dumps({"current": [1, 2, 3], "goal": g}) for g in ([1, 3], [3, 2, 1]))
+    monkeypatch.setattr("sys.stdin", io.StringIO(cases))
+    assert cli.main(["plan", "--batch", "-"]) == 0
+    out = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert [r["cost"] for r in out] == [1, 0]
