@@ -1,0 +1,220 @@
+"""Robot stage: collision checks, grasp poses and plan_motions on synthetic steps."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pinocchio")
+
+from polyroute.decomposition.base import ConvexCell  # noqa: E402
+from polyroute.robot import (  # noqa: E402
+    UR3,
+    WAYPOINT_NAMES,
+    BoardSpec,
+    CollisionWorld,
+    MotionOptions,
+    MotionPlanningError,
+    RobotModel,
+    closing_axis,
+    grasp_yaw_candidates,
+    plan_motions,
+    solve_ik,
+)
+from polyroute.robot.collision import segment_samples  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Point:
+    position_m: np.ndarray
+    tangent: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Step:
+    name: str
+    pick: Point
+    place: Point
+
+
+@dataclass(frozen=True)
+class Plan:
+    steps: tuple[Step, ...]
+
+
+@dataclass(frozen=True)
+class Scene:
+    board_size_m: tuple[float, float] = (0.38, 0.38)
+    board_thickness_m: float = 0.01
+    T_world_board: np.ndarray = field(default_factory=lambda: np.eye(4))
+    T_world_base: np.ndarray | None = None
+
+
+def box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> ConvexCell:
+    corners = [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    return ConvexCell.from_points(np.array(corners, dtype=float))
+
+
+FIXTURES = (
+    ("block", box((-0.03, -0.03, 0.0), (0.03, 0.03, 0.04))),
+    ("post", box((0.10, 0.08, 0.0), (0.12, 0.10, 0.06))),
+)
+BOARD = BoardSpec((0.38, 0.38), 0.01, np.eye(4))
+
+
+def p(x: float, y: float, z: float = 0.003) -> np.ndarray:
+    return np.array([x, y, z])
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return UR3()
+
+
+def test_home_pose_not_in_self_collision(robot: RobotModel) -> None:
+    world = CollisionWorld(robot)
+    assert world.n_self_pairs == len(robot.self_collision_pairs()) > 0
+    assert not world.in_collision(robot.q_home)
+    report = world.clearance(robot.q_home)
+    assert not report.in_collision and report.min_clearance_m == np.inf
+
+
+def test_srdf_filters_adjacent_links(robot: RobotModel) -> None:
+    pairs = {frozenset(pair) for pair in robot.self_collision_pairs()}
+    assert frozenset({"upper_arm_link_0", "forearm_link_0"}) not in pairs  # SRDF-disabled
+    assert frozenset({"shoulder_link_0", "upper_arm_link_0"}) not in pairs
+    assert frozenset({"wrist_2_link_0", "gripper_palm"}) not in pairs  # tool0 neighbours
+    assert frozenset({"forearm_link_0", "gripper_palm"}) in pairs  # kept: they can meet
+
+
+def test_folded_arm_is_self_collision(robot: RobotModel) -> None:
+    world = CollisionWorld(robot)
+    q = robot.q_home.copy()
+    q[2] = np.pi  # elbow fully folded: forearm through the upper arm / base
+    report = world.clearance(q)
+    assert report.in_collision and report.self_collision
+
+
+def test_tool_inside_box_fixture_collides(robot: RobotModel) -> None:
+    T = grasp_yaw_candidates(p(0.0, 0.05, 0.02), np.array([1.0, 0.0, 0.0]))[0]
+    res = solve_ik(robot, T)
+    assert res.converged
+    inside = box((-0.04, 0.01, 0.0), (0.04, 0.09, 0.06))  # encloses the fingertips
+    world = CollisionWorld(robot, board=BOARD, fixture_pieces=[("crate", inside)])
+    report = world.clearance(res.q)
+    assert report.in_collision and not report.self_collision
+    assert report.min_clearance_m <= 0.0 and report.closest[1].startswith("crate")
+    clear = CollisionWorld(robot, board=BOARD, fixture_pieces=FIXTURES)
+    T_up = T.copy()
+    T_up[:3, 3] = [0.0, 0.12, 0.15]
+    up = solve_ik(robot, T_up, q_init=res.q)
+    report_up = clear.clearance(up.q)
+    assert up.converged and not report_up.in_collision and report_up.min_clearance_m > 0.05
+
+
+def test_tool_through_board_collides(robot: RobotModel) -> None:
+    T = grasp_yaw_candidates(p(0.0, 0.05, -0.02), np.array([1.0, 0.0, 0.0]))[0]
+    res = solve_ik(robot, T)
+    assert res.converged
+    world = CollisionWorld(robot, board=BOARD)
+    assert ("gripper_finger_left", "board") in world.colliding_pairs(res.q)
+
+
+def test_segment_samples_respect_step() -> None:
+    qs = segment_samples(np.zeros(6), np.full(6, 0.1), max_step_rad=0.02)
+    assert len(qs) == 6
+    assert np.max(np.abs(np.diff(np.array(qs), axis=0))) <= 0.02 + 1e-12
+
+
+def test_closing_axis_is_horizontal_and_perpendicular() -> None:
+    rng = np.random.default_rng(0)
+    for t in rng.normal(size=(20, 3)):
+        c = closing_axis(t)
+        assert abs(c[2]) < 1e-12 and abs(np.linalg.norm(c) - 1.0) < 1e-12
+        assert abs(c @ np.array([t[0], t[1], 0.0])) < 1e-9
+    np.testing.assert_allclose(closing_axis(np.array([0.0, 0.0, 1.0])), [1.0, 0.0, 0.0])
+
+
+def _steps() -> tuple[Step, ...]:
+    return (
+        Step("s1", Point(p(-0.10, 0.0), np.array([0.0, 1.0, 0.0])), Point(p(0.10, -0.05))),
+        Step(
+            "s2",
+            Point(p(0.05, 0.10), np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0)),
+            Point(p(-0.12, 0.12), np.array([1.0, 0.0, 0.0])),
+        ),
+        Step(
+            "s3",
+            Point(p(0.0, -0.10), np.array([1.0, 0.0, 0.0])),
+            Point(p(0.15, 0.0), np.array([0.0, 1.0, 0.0])),
+        ),
+    )
+
+
+def test_plan_motions_collision_free(robot: RobotModel) -> None:
+    options = MotionOptions()
+    plan = plan_motions(robot, Plan(_steps()), Scene(), fixture_pieces=FIXTURES, options=options)
+    assert [m.step_name for m in plan.steps] == ["s1", "s2", "s3"]
+    world = CollisionWorld(robot, board=BOARD, fixture_pieces=FIXTURES)
+    safe_z = 0.06 + options.clearance_m
+    q_prev = plan.q_start
+    for motion, step in zip(plan.steps, _steps(), strict=True):
+        names = [w.name for w in motion.waypoints if w.name != "via"]
+        assert names == list(WAYPOINT_NAMES)
+        by_name = {w.name: w for w in motion.waypoints}
+        np.testing.assert_allclose(by_name["grasp"].T_world_tcp[:3, 3], step.pick.position_m,
+                                   atol=1e-4)  # fmt: skip
+        np.testing.assert_allclose(by_name["lower"].T_world_tcp[:3, 3], step.place.position_m,
+                                   atol=1e-4)  # fmt: skip
+        for name in ("pre_grasp", "lift", "transfer", "retreat"):
+            assert abs(by_name[name].T_world_tcp[2, 3] - safe_z) < 1e-4
+        # fingers close across the tangent: tool y is perpendicular to it
+        tool_y = by_name["grasp"].T_world_tcp[:3, 1]
+        assert abs(tool_y @ step.pick.tangent) < 1e-3
+        for w in motion.waypoints:
+            assert w.T_world_tcp[2, 2] < -0.9999  # top-down
+            assert w.min_clearance_m >= 0.0
+            np.testing.assert_allclose(robot.fk(w.q), w.T_world_tcp, atol=1e-9)
+            for q in segment_samples(q_prev, w.q, max_step_rad=options.max_joint_step_rad):
+                assert not world.in_collision(q)
+            q_prev = w.q
+    assert plan.min_clearance_m >= 0.0
+    assert plan.min_clearance_m == pytest.approx(options.grasp_min_height_m, abs=1e-4)
+
+
+def test_plan_motions_is_deterministic(robot: RobotModel) -> None:
+    a = plan_motions(robot, Plan(_steps()[:1]), Scene(), fixture_pieces=FIXTURES)
+    b = plan_motions(robot, Plan(_steps()[:1]), Scene(), fixture_pieces=FIXTURES)
+    for wa, wb in zip(a.steps[0].waypoints, b.steps[0].waypoints, strict=True):
+        np.testing.assert_array_equal(wa.q, wb.q)
+
+
+def test_unreachable_place_names_step_and_waypoint(robot: RobotModel) -> None:
+    steps = (Step("too far", Point(p(0.0, 0.0), np.array([1.0, 0.0, 0.0])), Point(p(2.0, 0.0))),)
+    options = MotionOptions(branch_attempts=2)
+    with pytest.raises(MotionPlanningError) as info:
+        plan_motions(robot, Plan(steps), Scene(), options=options)
+    err = info.value
+    assert err.step == "too far" and err.waypoint in ("transfer", "lower")
+    assert "'too far'" in str(err) and "unreachable" in str(err)
+    assert err.best is not None and not err.best.converged
+
+
+def test_pick_inside_fixture_is_reported(robot: RobotModel) -> None:
+    steps = (Step("buried", Point(p(0.0, 0.0), np.array([1.0, 0.0, 0.0])), Point(p(0.1, 0.0))),)
+    options = MotionOptions(branch_attempts=2)
+    with pytest.raises(MotionPlanningError) as info:
+        plan_motions(robot, Plan(steps), Scene(), fixture_pieces=FIXTURES, options=options)
+    assert info.value.waypoint == "grasp" and "collision" in str(info.value)
+
+
+def test_scene_base_pose_is_used(robot: RobotModel) -> None:
+    T_world_base = robot.T_world_base.copy()
+    T_world_base[0, 3] += 0.02
+    plan = plan_motions(robot, Plan(_steps()[:1]), Scene(T_world_base=T_world_base))
+    np.testing.assert_allclose(plan.T_world_base, T_world_base)
+    grasp = {w.name: w for w in plan.steps[0].waypoints}["grasp"]
+    moved = robot.with_base(T_world_base)
+    np.testing.assert_allclose(moved.fk(grasp.q)[:3, 3], _steps()[0].pick.position_m, atol=1e-4)
