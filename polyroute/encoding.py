@@ -283,6 +283,13 @@ def _bridge(
     if depth >= options.max_refine_depth or np.linalg.norm(q - p) < options.tol.merge_m:
         path = _corner_path(p, q, a, b, graph, locator)
         if path is None:
+            crossed = locator.fixture_near(0.5 * (p + q), radius_m=options.tol.penetration_m)
+            if crossed is not None:
+                raise EncodingError(
+                    f"the cable passes through fixture {crossed!r} near "
+                    f"{np.round(0.5 * (p + q), 5).tolist()} m (arc length {s_p:.4f} m): it "
+                    f"crosses from cell {a} to cell {b}, which lie on the two sides of it"
+                )
             raise EncodingError(
                 f"the cable jumps from vertex {a} to the non-adjacent vertex {b} between "
                 f"{np.round(p, 5).tolist()} and {np.round(q, 5).tolist()} m (arc length "

@@ -39,6 +39,10 @@ class CellLocator(Protocol):
         """Cells whose half-space distance bound to ``point_m`` is at most ``radius_m``."""
         ...
 
+    def fixture_near(self, point_m: np.ndarray, *, radius_m: float) -> str | None:
+        """The fixture within ``radius_m`` of ``point_m`` (deepest first), if any."""
+        ...
+
 
 def _pad_planes(graph: SpatialGraph) -> np.ndarray:
     """(C, Hmax, 4) plane array; missing planes are ``0 . p - 1 <= 0`` (always satisfied)."""
@@ -163,6 +167,16 @@ class _Base:
     def _nearest_any(self, point: np.ndarray) -> int:
         vals = (np.einsum("chk,k->ch", self.planes[:, :, :3], point) + self.planes[:, :, 3]).max(1)
         return int(np.argmin(vals))
+
+    def fixture_near(self, point_m: np.ndarray, *, radius_m: float) -> str | None:
+        """Name of the fixture whose piece is deepest around ``point_m`` within ``radius_m``."""
+        point = np.asarray(point_m, dtype=float).reshape(1, 3)
+        best, best_val = None, radius_m
+        for name, piece in self.pieces:
+            value = float(piece.signed_distance_bound(point)[0])
+            if value <= best_val:
+                best, best_val = name, value
+        return best
 
     def cells_near(self, point_m: np.ndarray, *, radius_m: float) -> list[int]:
         point = np.asarray(point_m, dtype=float).reshape(3)

@@ -16,13 +16,17 @@ def no_progress(stage: str, fraction: float) -> None:
 
 
 class TerminalProgress:
-    """Draws ``stage [#####-----] 50% 3.2 s`` on one line of a terminal stream (stderr)."""
+    """Draws ``stage [#####-----] 50% 3.2 s`` on one line of a terminal stream (stderr).
+
+    On a stream that is not a terminal (a log file, CI) only finished stages are written, one
+    line each.
+    """
 
     def __init__(self, stream: TextIO | None = None, *, width: int = 30) -> None:
         self.stream = stream or sys.stderr
         self.width = width
         self._start = time.perf_counter()
-        self._last_stage = ""
+        self._last_done = ""
 
     def __call__(self, stage: str, fraction: float) -> None:
         """Redraw the bar for ``stage`` at ``fraction``."""
@@ -33,8 +37,10 @@ class TerminalProgress:
             f"\r{stage[:40]:<40} [{'#' * filled}{'-' * (self.width - filled)}] "
             f"{fraction * 100:3.0f}% {elapsed:6.1f} s"
         )
-        if self.stream.isatty() or fraction >= 1.0 or stage != self._last_stage:
-            end = "\n" if fraction >= 1.0 else ""
-            self.stream.write(line + end)
+        if self.stream.isatty():
+            self.stream.write(line + ("\n" if fraction >= 1.0 else ""))
             self.stream.flush()
-        self._last_stage = stage
+        elif fraction >= 1.0 and stage != self._last_done:
+            self.stream.write(line.lstrip("\r") + "\n")
+            self.stream.flush()
+            self._last_done = stage

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from polyroute.errors import PolyrouteError
 
 #: Subcommand modules, in the order ``polyroute --help`` lists them.
-COMMANDS: tuple[str, ...] = ("demo", "decompose", "encode", "plan", "route")
+COMMANDS: tuple[str, ...] = ("demo", "decompose", "encode", "plan")
 
 
 def build_parser() -> argparse.ArgumentParser:

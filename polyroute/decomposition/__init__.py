@@ -102,7 +102,7 @@ def decompose(
         )
         if cache:
             _cache.save(entry, board_frame)
-    progress("decomposition", 1.0)
+        progress("decomposition", 1.0)
     return _to_world(board_frame, scene.T_world_board)
 
 

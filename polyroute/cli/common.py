@@ -1,0 +1,93 @@
+"""Helpers shared by the subcommands: loading a scene with its graph, printing JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from polyroute.decomposition import BACKENDS, Decomposition, decompose
+from polyroute.graph import SpatialGraph, build_graph
+from polyroute.progress import TerminalProgress, no_progress
+from polyroute.scene import WorkCell, load_scene
+
+#: Version of the JSON documents the CLI writes (see docs/cli.md).
+JSON_SCHEMA_VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedScene:
+    """A scene with its decomposition and spatial graph."""
+
+    scene: WorkCell
+    decomposition: Decomposition
+    graph: SpatialGraph
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser, *, positional: bool = True) -> None:
+    """``SCENE`` (or ``--scene``), ``--backend``, ``--no-cache``, ``--cache-dir``, ``--quiet``."""
+    if positional:
+        parser.add_argument(
+            "scene",
+            metavar="SCENE",
+            help="scene file or folder, or a bundled name (e.g. nist_board)",
+        )
+    else:
+        parser.add_argument(
+            "--scene",
+            default="nist_board",
+            help="scene file or folder, or a bundled name (default: nist_board)",
+        )
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="layered",
+        help="decomposition backend (default: layered)",
+    )
+    parser.add_argument("--no-cache", action="store_true", help="ignore the decomposition cache")
+    parser.add_argument(
+        "--cache-dir",
+        type=Path,
+        default=None,
+        help="decomposition cache folder (default: $POLYROUTE_CACHE_DIR or ~/.cache/polyroute)",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress output on stderr")
+
+
+def load(args: argparse.Namespace) -> LoadedScene:
+    """Load the scene named by ``args`` and build its decomposition and graph."""
+    scene = load_scene(args.scene)
+    progress = no_progress if args.quiet else TerminalProgress(sys.stderr)
+    decomposition = decompose(
+        scene,
+        backend=args.backend,
+        cache=not args.no_cache,
+        cache_dir=args.cache_dir,
+        progress=progress,
+    )
+    return LoadedScene(scene, decomposition, build_graph(decomposition, scene))
+
+
+def to_jsonable(value: Any) -> Any:
+    """Convert numpy values (recursively) into plain JSON types."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.integer | np.bool_):
+        return value.item()
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    return value
+
+
+def print_json(document: dict[str, Any]) -> None:
+    """Print ``document`` as indented JSON with the schema version first."""
+    print(json.dumps({"schema": JSON_SCHEMA_VERSION, **to_jsonable(document)}, indent=2))
