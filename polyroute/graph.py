@@ -104,6 +104,17 @@ class SpatialGraph:
         """``vertex`` is a tunnel cell."""
         return vertex in self.tunnel_vertices
 
+    @property
+    def graspable_mask(self) -> np.ndarray:
+        """(n + 1,) booleans indexed by ``vertex + 1``: the cell is reachable from above."""
+        if "graspable_mask" not in self.derived:
+            mask = np.ones(len(self.cells) + 1, dtype=bool)
+            mask[0] = False  # the outside is off the board
+            for v in self.tunnel_vertices:
+                mask[v + 1] = False
+            self.derived["graspable_mask"] = mask
+        return self.derived["graspable_mask"]  # type: ignore[return-value]
+
     def portal(self, u: int, v: int) -> Portal:
         """The portal between adjacent ``u`` and ``v``."""
         key = (min(u, v), max(u, v))

@@ -1,0 +1,404 @@
+"""Manipulation: edit actions become pick points on the cable and place points in the work cell.
+
+Section IV of the paper, made concrete:
+
+- replace ``s_i`` by ``g_j``: pick where the cable passes through ``s_i``, place at ``g_j``;
+- remove ``s_i``: pick at ``s_i``, place where the goal crosses from ``g_(j-1)`` to ``g_j``;
+- insert ``g_j``: pick where the cable crosses from ``s_(i-1)`` into ``s_i``, place at ``g_j``.
+
+With goal points the place points lie on the goal cable; with only a goal configuration they are
+cell points (on the board, at cable height) and portal centres. A tunnel action of cost
+``1 + 2k`` expands into ``k`` steps freeing the nearer cable end back to the tunnel, the tunnel
+move, and ``k`` steps laying the freed part back. No pick point lies in a tunnel cell.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from polyroute.cables import portal_point
+from polyroute.encoding import Configuration, EncodeOptions, encode
+from polyroute.errors import ManipulationError
+from polyroute.graph import SpatialGraph
+from polyroute.routing import EditAction, EditPlan, plan_route
+from polyroute.sequences import OUTSIDE
+
+Phase = Literal["move", "free_end", "tunnel_move", "restore"]
+
+
+@dataclass(frozen=True, eq=False)
+class CablePoint:
+    """A point on the current cable.
+
+    Attributes:
+        position_m: (3,) world position [m].
+        arc_length_m: arc length from the cable's first sample [m].
+        tangent: (3,) unit tangent of the cable there.
+        sample: index into :attr:`Configuration.samples_m`.
+        vertex: cell the point lies in.
+    """
+
+    position_m: np.ndarray
+    arc_length_m: float
+    tangent: np.ndarray
+    sample: int
+    vertex: int
+
+
+@dataclass(frozen=True, eq=False)
+class PlacePoint:
+    """Where a picked part of the cable is put down.
+
+    Attributes:
+        position_m: (3,) world position [m].
+        tangent: (3,) unit direction to lay the cable along, or ``None`` (keep the pick's).
+        vertex: cell the point lies in (``-1`` beside the board).
+        source: ``"goal cable"``, ``"cell"``, ``"portal"`` or ``"outside"``.
+    """
+
+    position_m: np.ndarray
+    tangent: np.ndarray | None
+    vertex: int
+    source: str
+
+
+@dataclass(frozen=True, eq=False)
+class ManipulationStep:
+    """One pick-and-place.
+
+    Attributes:
+        name: ``"a<action>.<k>"``, unique in the plan.
+        action_index: index of the edit action in :attr:`EditPlan.actions`.
+        kind: the edit operation (``replace``, ``remove``, ``insert``).
+        phase: ``move`` (the action itself), or for tunnel actions ``free_end``,
+            ``tunnel_move`` and ``restore``.
+        pick: the pick point on the current cable.
+        place: the place point.
+        fixed_before: nearest kept (fixed) point before the pick, for a second arm.
+        fixed_after: nearest kept point after the pick, for a third arm.
+        description: one line for people.
+    """
+
+    name: str
+    action_index: int
+    kind: str
+    phase: Phase
+    pick: CablePoint
+    place: PlacePoint
+    fixed_before: CablePoint | None
+    fixed_after: CablePoint | None
+    description: str
+
+
+@dataclass(frozen=True, eq=False)
+class ManipulationPlan:
+    """The steps realising an edit plan, in order."""
+
+    edit_plan: EditPlan
+    steps: tuple[ManipulationStep, ...]
+    current: Configuration
+
+    @property
+    def n_steps(self) -> int:
+        """Number of elementary pick-and-place steps (equals the edit cost)."""
+        return len(self.steps)
+
+
+class _Goal:
+    """Place points from goal points (a Configuration) or from the goal sequence alone."""
+
+    def __init__(
+        self, graph: SpatialGraph, plan: EditPlan, goal: Configuration | None, height_m: float
+    ) -> None:
+        self.graph, self.plan, self.height_m = graph, plan, height_m
+        self.config = goal
+        if goal is not None and plan.reversed:
+            n = len(goal.samples_m)
+            self.spans = [(n - b, n - a) for a, b in reversed(goal.spans)]
+            self.samples = goal.samples_m[::-1]
+        elif goal is not None:
+            self.spans, self.samples = list(goal.spans), goal.samples_m
+
+    def _tangent(self, sample: int) -> np.ndarray:
+        a, b = max(sample - 1, 0), min(sample + 1, len(self.samples) - 1)
+        d = self.samples[b] - self.samples[a]
+        return d / max(float(np.linalg.norm(d)), 1e-12)
+
+    def at(self, j: int) -> PlacePoint:
+        vertex = self.plan.goal[j]
+        if self.config is not None and len(self.spans) == len(self.plan.goal):
+            a, b = self.spans[j]
+            k = (a + b - 1) // 2
+            return PlacePoint(self.samples[k], self._tangent(k), vertex, "goal cable")
+        if vertex == OUTSIDE:
+            return PlacePoint(self.graph.outside_point(), None, OUTSIDE, "outside")
+        point = self.graph.representative_point(vertex, height_m=self.height_m)
+        return PlacePoint(point, None, vertex, "cell")
+
+    def crossing(self, j: int) -> PlacePoint:
+        """Where the goal crosses from ``g_(j-1)`` into ``g_j`` (clamped to the ends)."""
+        goal = self.plan.goal
+        if not goal:
+            raise ManipulationError("the goal configuration is empty: nothing to place onto")
+        if j <= 0 or j >= len(goal):
+            return self.at(min(max(j, 0), len(goal) - 1))
+        if self.config is not None and len(self.spans) == len(goal):
+            k = self.spans[j][0]
+            return PlacePoint(self.samples[k], self._tangent(k), goal[j], "goal cable")
+        a, b = goal[j - 1], goal[j]
+        if self.graph.has_edge(a, b):
+            p = portal_point(self.graph, a, b, height_m=self.height_m)
+            return PlacePoint(p, None, b, "portal")
+        return self.at(j)
+
+
+def _cable_point(config: Configuration, sample: int) -> CablePoint:
+    sample = int(min(max(sample, 0), len(config.samples_m) - 1))
+    return CablePoint(
+        position_m=config.samples_m[sample],
+        arc_length_m=float(config.arc_length_m[sample]),
+        tangent=config.tangent_at(sample),
+        sample=sample,
+        vertex=int(config.sample_vertices[sample]),
+    )
+
+
+class _Graspable:
+    """Samples of the current cable that a gripper coming from above can reach."""
+
+    def __init__(self, config: Configuration, graph: SpatialGraph) -> None:
+        self.samples = np.flatnonzero(graph.graspable_mask[config.sample_vertices + 1])
+        if not len(self.samples):
+            raise ManipulationError("no sample of the cable lies in a cell reachable from above")
+
+    def nearest(self, sample: int) -> int:
+        """The graspable sample nearest ``sample`` (the earlier one on a tie)."""
+        k = int(np.searchsorted(self.samples, sample))
+        options = self.samples[max(k - 1, 0) : k + 1]
+        return int(options[np.argmin(np.abs(options - sample))])
+
+
+def manipulation_plan(
+    edit_plan: EditPlan,
+    graph: SpatialGraph,
+    *,
+    current_points: Configuration | np.ndarray,
+    goal_points: Configuration | np.ndarray | None = None,
+    cable_height_m: float = 0.003,
+    encode_options: EncodeOptions | None = None,
+    max_actions: int | None = None,
+) -> ManipulationPlan:
+    """Turn ``edit_plan`` into pick-and-place steps on the current cable.
+
+    Args:
+        edit_plan: the plan from :func:`polyroute.plan_route` on the configurations of
+            ``current_points`` (and of ``goal_points`` when given).
+        graph: the spatial graph both were encoded on.
+        current_points: the current cable, as its :class:`Configuration` or (N, 3) points.
+        goal_points: the goal cable (configuration or points), or ``None`` to place at cell
+            points and portal centres.
+        cable_height_m: height of the cable's centre line above a cell floor [m].
+        encode_options: options used when points must be encoded here.
+        max_actions: expand only the first this many non-keep actions (``None``: all).
+
+    Raises:
+        ManipulationError: the plan does not belong to these configurations.
+    """
+    current = _as_config(current_points, graph, encode_options)
+    goal = None if goal_points is None else _as_config(goal_points, graph, encode_options)
+    if tuple(current.vertices) != tuple(edit_plan.current):
+        raise ManipulationError(
+            f"the edit plan was made for current configuration {list(edit_plan.current)}, but "
+            f"the current cable encodes as {list(current.vertices)}"
+        )
+    places = _Goal(graph, edit_plan, goal, cable_height_m)
+    kept = [(a.i, a) for a in edit_plan.actions if a.op == "keep"]
+    steps: list[ManipulationStep] = []
+    i_next, j_next, expanded = 0, 0, 0
+    grasp = _Graspable(current, graph) if edit_plan.cost else None
+    for index, action in enumerate(edit_plan.actions):
+        if action.op != "keep":
+            if max_actions is not None and expanded >= max_actions:
+                break
+            steps.extend(
+                _expand(index, action, i_next, j_next, current, graph, places, kept, grasp)
+            )
+            expanded += 1
+        if action.i is not None:
+            i_next = action.i + 1
+        if action.j is not None:
+            j_next = action.j + 1
+    return ManipulationPlan(edit_plan=edit_plan, steps=tuple(steps), current=current)
+
+
+def _as_config(
+    value: Configuration | np.ndarray, graph: SpatialGraph, options: EncodeOptions | None
+) -> Configuration:
+    return value if isinstance(value, Configuration) else encode(value, graph, options=options)
+
+
+def _span_middle(config: Configuration, i: int) -> int:
+    a, b = config.spans[i]
+    return (a + b - 1) // 2
+
+
+def _expand(
+    index: int,
+    action: EditAction,
+    i_next: int,
+    j_next: int,
+    current: Configuration,
+    graph: SpatialGraph,
+    places: _Goal,
+    kept: list[tuple[int | None, EditAction]],
+    grasp: _Graspable,
+) -> list[ManipulationStep]:
+    n = len(current.vertices)
+    if action.op == "insert":
+        i_at = min(i_next, n - 1)
+        pick_sample = current.spans[i_at][0] if n else 0
+        place = places.at(action.j)
+        what = f"insert goal vertex {action.vertex_to} (j={action.j})"
+    elif action.op == "remove":
+        pick_sample = _span_middle(current, action.i)
+        place = places.crossing(j_next)
+        what = f"remove vertex {action.vertex_from} (i={action.i})"
+    else:
+        pick_sample = _span_middle(current, action.i)
+        place = places.at(action.j)
+        what = f"replace vertex {action.vertex_from} (i={action.i}) by {action.vertex_to}"
+    pick = _cable_point(current, grasp.nearest(pick_sample))
+    before, after = _fixed_points(
+        current, grasp, kept, action.i if action.i is not None else i_next - 0.5
+    )
+    extra_cur = _extra(action.i, n, action.vertex_from, graph)
+    extra_goal = _extra(action.j, len(places.plan.goal), action.vertex_to, graph)
+    k_total = (extra_cur + extra_goal) // 2
+    name = f"a{index}"
+
+    def step(k: int, phase: Phase, pick_pt: CablePoint, place_pt: PlacePoint, text: str):
+        return ManipulationStep(
+            f"{name}.{k}", index, action.op, phase, pick_pt, place_pt, before, after, text
+        )
+
+    if k_total == 0:
+        return [step(0, "move", pick, place, what)]
+    # free the nearer end: at the head if the tunnel element sits in the first half
+    i_ref = action.i if action.i is not None else min(i_next, n - 1)
+    head = i_ref <= (n - 1) - i_ref
+    order = list(range(k_total)) if head else [n - 1 - t for t in range(k_total)]
+    order = [min(max(o, 0), n - 1) for o in order]
+    staging_vertex = current.vertices[min(max(i_ref - 1 if head else i_ref + 1, 0), n - 1)]
+    staging = (
+        PlacePoint(graph.outside_point(), None, OUTSIDE, "outside")
+        if staging_vertex == OUTSIDE or graph.is_tunnel(staging_vertex)
+        else PlacePoint(
+            graph.representative_point(staging_vertex, height_m=places.height_m),
+            None,
+            staging_vertex,
+            "cell",
+        )
+    )
+    out = []
+    for t, element in enumerate(order):
+        sample = grasp.nearest(_span_middle(current, element))
+        out.append(
+            step(
+                t,
+                "free_end",
+                _cable_point(current, sample),
+                staging,
+                f"free the cable end: lift element {element} out, lay it by the tunnel",
+            )
+        )
+    out.append(step(k_total, "tunnel_move", pick, place, f"tunnel move: {what}"))
+    for t, element in enumerate(reversed(order)):
+        sample = grasp.nearest(_span_middle(current, element))
+        back = PlacePoint(
+            current.samples_m[sample],
+            current.tangent_at(sample),
+            int(current.sample_vertices[sample]),
+            "cell",
+        )
+        out.append(
+            step(
+                k_total + 1 + t,
+                "restore",
+                _cable_point(current, sample),
+                back,
+                f"lay the freed part back: element {element}",
+            )
+        )
+    return out
+
+
+def _extra(k: int | None, length: int, vertex: int | None, graph: SpatialGraph) -> int:
+    if k is None or vertex is None or not graph.is_tunnel(vertex):
+        return 0
+    return 2 * min(k, length - 1 - k)
+
+
+def _fixed_points(
+    current: Configuration,
+    grasp: _Graspable,
+    kept: list[tuple[int | None, EditAction]],
+    i_pick: float,
+) -> tuple[CablePoint | None, CablePoint | None]:
+    before = [i for i, _ in kept if i is not None and i < i_pick]
+    after = [i for i, _ in kept if i is not None and i > i_pick]
+
+    def point(i: int) -> CablePoint:
+        return _cable_point(current, grasp.nearest(_span_middle(current, i)))
+
+    return (point(max(before)) if before else None, point(min(after)) if after else None)
+
+
+@dataclass(frozen=True, eq=False)
+class NextAction:
+    """The paper's loop step: the first pick-and-place towards the goal.
+
+    Attributes:
+        step: the first step, or ``None`` when the cable already matches the goal.
+        edit_plan: the full edit plan.
+        plan: the manipulation plan of the first non-keep action only.
+        time_s: wall time of encode + plan + mapping [s].
+    """
+
+    step: ManipulationStep | None
+    edit_plan: EditPlan
+    plan: ManipulationPlan
+    time_s: float
+
+
+def next_action(
+    current_points: np.ndarray,
+    goal: Configuration | np.ndarray | tuple[int, ...] | list[int],
+    graph: SpatialGraph,
+    *,
+    directed: bool = False,
+    encode_options: EncodeOptions | None = None,
+) -> NextAction:
+    """Encode the current cable, plan to ``goal`` and return the first step."""
+    start = time.perf_counter()
+    current = encode(current_points, graph, options=encode_options)
+    if isinstance(goal, Configuration):
+        goal_config, goal_seq = goal, goal.vertices
+    elif isinstance(goal, np.ndarray) and goal.ndim == 2:
+        goal_config = encode(goal, graph, options=encode_options)
+        goal_seq = goal_config.vertices
+    else:
+        goal_config, goal_seq = None, goal
+    edit = plan_route(current.vertices, goal_seq, directed=directed, graph=graph)
+    plan = manipulation_plan(
+        edit, graph, current_points=current, goal_points=goal_config, max_actions=1
+    )
+    return NextAction(
+        step=plan.steps[0] if plan.steps else None,
+        edit_plan=edit,
+        plan=plan,
+        time_s=time.perf_counter() - start,
+    )
