@@ -27,6 +27,7 @@ import statistics
 import sys
 import time
 import tracemalloc
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -117,6 +118,10 @@ def naive_plan(cur: list[int], goal: list[int], tunnels: frozenset[int]) -> int:
     return d[-1][-1]
 
 
+def both_editops(levenshtein, cur, goal, rgoal):
+    return levenshtein.editops(cur, goal), levenshtein.editops(cur, rgoal)
+
+
 def median_us(fn, budget_s: float, max_reps: int) -> float:
     fn()  # warm-up
     times = []
@@ -177,23 +182,20 @@ def main() -> None:
             for kind, goal in goals.items():
                 reps = 20000 if n <= 100 else 50
                 cost = edit_distance(cur, goal, tunnels=tunnels)
-                t_plan = median_us(lambda: plan_route(cur, goal, tunnels=tunnels), budget, reps)
-                t_cost = median_us(lambda: edit_distance(cur, goal, tunnels=tunnels), budget, reps)
+                run_plan = partial(plan_route, cur, goal, tunnels=tunnels)
+                t_plan = median_us(run_plan, budget, reps)
+                t_cost = median_us(partial(edit_distance, cur, goal, tunnels=tunnels), budget, reps)
                 t_naive = None
                 if n <= 1000:
                     assert naive_plan(cur, goal, tunnels) == cost
                     t_naive = median_us(
-                        lambda: naive_plan(cur, goal, tunnels), budget, reps if n < 1000 else 3
+                        partial(naive_plan, cur, goal, tunnels), budget, reps if n < 1000 else 3
                     )
                 t_rf = None
                 if Levenshtein is not None:
-                    rgoal = goal[::-1]
-                    t_rf = median_us(
-                        lambda: (Levenshtein.editops(cur, goal), Levenshtein.editops(cur, rgoal)),
-                        budget,
-                        reps,
-                    )
-                mem = peak_mb(lambda: plan_route(cur, goal, tunnels=tunnels))
+                    run_rf = partial(both_editops, Levenshtein, cur, goal, goal[::-1])
+                    t_rf = median_us(run_rf, budget, reps)
+                mem = peak_mb(run_plan)
                 print(
                     f"{n:>5} {'yes' if tunnels else 'no':>7} {kind:>6} {cost:>6} "
                     f"{fmt(t_plan):>9} {fmt(t_cost):>9} "

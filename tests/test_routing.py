@@ -221,7 +221,7 @@ def test_documented_alignments():
     # Two replacements and remove+keep+insert both cost 2: the diagonal wins.
     p = plan_route([1, 2], [2, 1], directed=True)
     assert ops(p) == [("replace", 0, 0), ("replace", 1, 1)]
-    # Removals and insertions come as late as possible among the optimal alignments.
+    # Diagonal first from the end: read forwards, removals and insertions come first.
     p = plan_route([1, 2], [3], directed=True)
     assert ops(p) == [("remove", 0, None), ("replace", 1, 0)]
     p = plan_route([3], [1, 2], directed=True)

@@ -17,8 +17,8 @@ Three kernels compute the same matrix ``D`` (``D[i][j]`` is the cheapest way to 
 
 Backtrace rule (identical for every kernel, since it only reads ``D``): walking back from
 ``(n, m)``, take the diagonal (keep or replace) when it is optimal, else remove (up), else insert
-(left). Hence, among the optimal alignments, the one returned defers removals and insertions as
-late as possible when read forwards.
+(left). Read forwards, removals and insertions therefore come as early as the optimum allows:
+``[1, 2] -> [3]`` is "remove 1, replace 2 by 3", not "replace 1 by 3, remove 2".
 
 With ``bound`` given, :func:`python_dp` and :func:`numpy_dp` give up (return ``None``) as soon as
 the final cost cannot be below ``bound``: every path through row ``i`` at column ``j`` still needs

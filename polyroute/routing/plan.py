@@ -260,15 +260,16 @@ def _solve(
     cost, rev = int(cost_f or 0), False  # never None: no bound given
     if not directed:
         problem_r = problem.reversed_goal()
-        # Small inputs keep both matrices; large ones compute the reversed cost first and only
-        # rebuild its matrix when it wins (memory: one matrix at a time).
+        # The reversed orientation is bounded by the forward cost (it stops once it cannot win).
+        # Small inputs keep its matrix; large ones compute its cost only and rebuild the matrix
+        # when it wins, after dropping the forward one (one matrix alive at a time).
         store_r = backtrace and cells <= PYTHON_MAX_CELLS
         cost_r, matrix_r = kernel(problem_r, store=store_r, bound=cost_f)
         if cost_r is not None:
             problem, cost, rev = problem_r, cost_r, True
             if backtrace:
                 if matrix_r is None:
-                    matrix = None
+                    matrix = None  # free it first
                     _, matrix_r = kernel(problem_r, store=True)
                 matrix = matrix_r
     steps = dp.backtrace(problem, matrix) if backtrace else None
