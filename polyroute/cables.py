@@ -114,8 +114,15 @@ def cable_through_walk(
                 points.append(graph.outside_point(before if before is not None else after))
         if k < len(portals):
             points.append(portals[k])
-    if len(points) == 1:
-        points.append(points[0] + np.array([1e-3, 0.0, 0.0]))
+    if len(points) == 1:  # one vertex: a short cable inside that cell (or beside the board)
+        vertex = walk[0]
+        target = (
+            graph.outside_point(graph.outside_point()) if vertex == OUTSIDE
+            else graph.cells[vertex].centroid_m
+        )
+        points.append(0.5 * (points[0] + target) if vertex != OUTSIDE else target)
+        if np.allclose(points[0], points[1]):
+            points[1] = points[0] + np.array([1e-4, 0.0, 0.0])
     return np.array(points)
 
 

@@ -1,0 +1,196 @@
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from polyroute.cables import cable_through_walk, random_walk
+from polyroute.encoding import EncodeOptions, encode, read_cable, resample
+from polyroute.errors import EncodingError
+from polyroute.graph import build_graph
+from polyroute.locate import locator_for
+from polyroute.sequences import reduce_slack
+
+from conftest import rigid_transforms
+
+SETTINGS = settings(
+    max_examples=60, deadline=None, derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+R = 0.003  # cable centre height on the board [m]
+
+
+def _walk(graph, seed: int, steps: int) -> list[int]:
+    rng = np.random.default_rng(seed)
+    return random_walk(graph, steps=steps, rng=rng, start=int(rng.integers(-1, len(graph.cells))))
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000), steps=st.integers(0, 30))
+def test_cable_through_a_walk_encodes_as_that_walk(nist, seed, steps):
+    walk = _walk(nist.graph, seed, steps)
+    config = encode(cable_through_walk(nist.graph, walk), nist.graph)
+    assert config.vertices == reduce_slack(walk)
+    assert nist.graph.is_walk(config.vertices)
+    assert nist.graph.is_walk(config.unreduced)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000), steps=st.integers(1, 20))
+def test_wiggling_inside_cells_keeps_the_configuration(nist, seed, steps):
+    g = nist.graph
+    walk = _walk(g, seed, steps)
+    base = cable_through_walk(g, walk)
+    config = encode(base, g)
+    rng = np.random.default_rng(seed)
+    wiggled = [base[0]]
+    for p, q in zip(base[:-1], base[1:], strict=True):
+        # detour via random points of the cell holding the segment's midpoint (convex: the
+        # detour stays inside it, so no fixture is crossed)
+        mid = 0.5 * (p + q)
+        v = int(locator_for(g).locate(mid[None])[0])
+        if v >= 0:
+            cell = g.cells[v]
+            for _ in range(int(rng.integers(0, 3))):
+                w = rng.dirichlet(np.ones(len(cell.vertices_m)))
+                inner = 0.98 * (w @ cell.vertices_m) + 0.02 * cell.centroid_m
+                wiggled.append(inner)
+        wiggled.append(q)
+    assert encode(np.array(wiggled), g).vertices == config.vertices
+
+
+def test_slack_is_reduced_but_kept(nist):
+    g = nist.graph
+    a = 0
+    b = g.neighbors(a)[0]
+    config = encode(cable_through_walk(g, [a, b, a]), g)
+    assert config.vertices == (a,)
+    assert config.unreduced == (a, b, a)
+    kept = encode(cable_through_walk(g, [a, b, a]), g, options=EncodeOptions(reduce_slack=False))
+    assert kept.vertices == (a, b, a)
+    # spans cover all samples in order
+    assert config.spans[0] == (0, len(config.samples_m))
+
+
+def test_two_sides_of_a_post_differ(nist):
+    post = np.array([-0.13, 0.0])  # post_4
+    left = np.array([[-0.13, -0.10, R], [-0.15, 0.0, R], [-0.13, 0.10, R]])
+    right = np.array([[-0.13, -0.10, R], [-0.11, 0.0, R], [-0.13, 0.10, R]])
+    assert np.linalg.norm(left[1, :2] - post) > 0.01
+    a, b = encode(left, nist.graph), encode(right, nist.graph)
+    assert a.vertices[0] == b.vertices[0] and a.vertices[-1] == b.vertices[-1]
+    assert a.vertices != b.vertices
+
+
+def test_bridge_passage_is_a_tunnel_vertex(nist):
+    under = np.array([[-0.07, -0.12, R], [-0.07, 0.0, R]])  # under bridge_1's deck
+    config = encode(under, nist.graph)
+    assert any(nist.graph.is_tunnel(v) for v in config.vertices)
+    beside = np.array([[-0.13, -0.07, R], [-0.13, -0.03, R]])
+    assert not any(nist.graph.is_tunnel(v) for v in encode(beside, nist.graph).vertices)
+
+
+@pytest.mark.parametrize("T", rigid_transforms())
+def test_encoding_is_invariant_under_rigid_motion(nist, cache_dir, T):
+    from polyroute.decomposition import decompose
+    from polyroute.transforms import transform_points
+
+    moved = nist.scene.moved(T)
+    g = build_graph(decompose(moved, cache_dir=cache_dir), moved)
+    cable = read_cable(nist.scene.folder / "cables" / "current.csv")
+    assert encode(transform_points(T, cable), g).vertices == encode(cable, nist.graph).vertices
+
+
+def test_outside_and_lifted_samples(nist):
+    g = nist.graph
+    locator = locator_for(g)
+    lifted = locator.locate(np.array([[0.15, 0.15, 0.5], [0.15, 0.15, 0.003]]))
+    assert lifted[0] == lifted[1] >= 0  # above the work volume counts as the cell beneath
+    assert locator.locate(np.array([[0.3, 0.0, 0.003], [0.0, -0.25, 0.0]])).tolist() == [-1, -1]
+    config = encode(np.array([[-0.3, 0.15, R], [0.3, 0.15, R]]), g)
+    assert config.vertices[0] == config.vertices[-1] == -1
+
+
+def test_grid_and_fcl_locators_agree(nist):
+    rng = np.random.default_rng(3)
+    lo, hi = nist.scene.work_bounds_board
+    points = rng.uniform(lo - [0.02, 0.02, 0], hi + [0.02, 0.02, 0.02], size=(3000, 3))
+    # keep points that are not inside a fixture
+    depth = np.array([-p.signed_distance_bound(points) for _, p in nist.graph.fixture_pieces])
+    points = points[depth.max(axis=0) < 0]
+    grid = locator_for(nist.graph, "grid").locate(points)
+    fcl = locator_for(nist.graph, "fcl").locate(points)
+    assert np.array_equal(grid, fcl)
+    brute = np.array(
+        [
+            -1 if not (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1])
+            else int(np.argmin([c.signed_distance_bound(np.minimum(p, [9, 9, hi[2] - 1e-9])[None])[0]
+                                for c in nist.graph.cells]))
+            for p in points
+        ]
+    )
+    assert np.array_equal(grid, brute)
+
+
+@pytest.mark.parametrize(
+    ("points", "message"),
+    [
+        ([[0, 0, 0]], "at least 2"),
+        ([[0, 0], [1, 1]], r"shape \(N, 3\)"),
+        ([[0, 0, 0], [np.nan, 0, 0]], "not finite"),
+        ([[0, 0, 0], [0, 0, 0]], "zero length"),
+        ("abc", "must"),
+    ],
+)
+def test_malformed_points(nist, points, message):
+    with pytest.raises(EncodingError, match=message):
+        encode(points, nist.graph)
+
+
+def test_cable_through_a_fixture_names_it(nist):
+    with pytest.raises(EncodingError, match="post_4"):
+        encode(np.array([[-0.16, 0.0, R], [-0.10, 0.0, R]]), nist.graph)
+    with pytest.raises(EncodingError, match="below the board"):
+        encode(np.array([[0.15, 0.15, -0.01], [0.16, 0.15, -0.01]]), nist.graph)
+    # perception noise: a sample 1 mm inside a post is tolerated
+    noisy = np.array([[-0.15, -0.05, R], [-0.1385, 0.0, R], [-0.15, 0.05, R]])
+    encode(noisy, nist.graph)
+
+
+def test_huge_input_is_refused_quickly(nist):
+    with pytest.raises(EncodingError, match="limit"):
+        encode(np.zeros((2_000_001, 3)), nist.graph)
+    with pytest.raises(EncodingError, match="spacing"):
+        encode(np.array([[0, 0, R], [1e4, 0, R]]), nist.graph)
+
+
+def test_read_cable_formats(tmp_path, nist):
+    pts = np.array([[-0.3, 0.15, R], [0.0, 0.16, R], [0.3, 0.15, R]])
+    np.save(tmp_path / "c.npy", pts)
+    (tmp_path / "c.json").write_text(json.dumps({"points": pts.tolist()}))
+    (tmp_path / "c.csv").write_text("# comment\nx,y,z\n" + "\n".join(",".join(map(str, p)) for p in pts))
+    for name in ("c.npy", "c.json", "c.csv"):
+        assert np.allclose(read_cable(tmp_path / name), pts)
+    (tmp_path / "bad.csv").write_text("1,2\n3,4\n")
+    with pytest.raises(EncodingError):
+        read_cable(tmp_path / "bad.csv")
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(EncodingError):
+        read_cable(tmp_path / "bad.json")
+    (tmp_path / "x.txt").write_text("1,2,3\n4,5,6\n")
+    with pytest.raises(EncodingError, match="unknown type"):
+        read_cable(tmp_path / "x.txt")
+    with pytest.raises(EncodingError, match="does not exist"):
+        read_cable(tmp_path / "missing.csv")
+
+
+def test_resample_is_even():
+    pts = np.array([[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0]], dtype=float)
+    samples, arc = resample(pts, 0.01)
+    steps = np.linalg.norm(np.diff(samples, axis=0), axis=1)
+    assert np.allclose(np.diff(arc), arc[1] - arc[0])
+    assert np.all(steps <= 0.01 + 1e-12)
+    assert np.allclose(samples[[0, -1]], pts[[0, -1]])

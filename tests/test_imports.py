@@ -1,0 +1,77 @@
+"""The core stays light, and any import order of polyroute's modules is safe."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+HEAVY = ("coacd", "fcl", "pinocchio", "meshcat", "mujoco", "coal")
+
+
+def run(code: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_core_import_loads_no_backend():
+    result = run(
+        f"""
+        import sys
+        import polyroute, polyroute.scene, polyroute.graph, polyroute.encoding
+        import polyroute.routing, polyroute.manipulation, polyroute.cli
+        from polyroute.routing import plan_route
+        plan = plan_route([-1, 1, 2, 3, -1], [-1, 1, 4, 3, -1], tunnels={{4}})
+        assert plan.cost == 5, plan.cost  # replace 2 -> 4: 1 + 2 * min(2, 2)
+        loaded = [m for m in {HEAVY!r} if m in sys.modules]
+        assert not loaded, loaded
+        print("ok")
+        """
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "ok"
+
+
+def test_coacd_through_polyroute_then_pinocchio_parses_urdf():
+    # the trap: coacd loaded before pinocchio breaks pinocchio's URDF parser
+    result = run(
+        """
+        from polyroute.backends import import_coacd
+        import_coacd()
+        from polyroute.robot import UR3
+        robot = UR3()
+        print(robot.model.nq)
+        """
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().endswith("6")
+
+
+def test_decomposition_then_robot_in_one_process():
+    result = run(
+        """
+        import polyroute
+        scene = polyroute.load_scene("two_level")  # has a mesh fixture: CoACD runs
+        d = polyroute.decompose(scene, cache=False)
+        from polyroute.robot import UR3
+        print(len(d.cells), UR3().model.nq)
+        """
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split()[-1] == "6"
+
+
+def test_foreign_coacd_first_gives_a_clear_error():
+    result = run(
+        """
+        import coacd
+        from polyroute.errors import RobotError
+        try:
+            from polyroute.robot import UR3
+            UR3()
+        except RobotError as exc:
+            print("RobotError:", exc)
+        """
+    )
+    assert "import pinocchio" in result.stdout, result.stdout + result.stderr
