@@ -16,21 +16,36 @@ def run(code: str) -> subprocess.CompletedProcess:
 
 
 def test_core_import_loads_no_backend():
+    # routing on a synthetic graph needs nothing but numpy
     result = run(
         f"""
         import sys
-        import polyroute, polyroute.scene, polyroute.graph, polyroute.encoding
-        import polyroute.routing, polyroute.manipulation, polyroute.cli
+        import polyroute
         from polyroute.routing import plan_route
         plan = plan_route([-1, 1, 2, 3, -1], [-1, 1, 4, 3, -1], tunnels={{4}})
         assert plan.cost == 5, plan.cost  # replace 2 -> 4: 1 + 2 * min(2, 2)
-        loaded = [m for m in {HEAVY!r} if m in sys.modules]
+        loaded = [m for m in {HEAVY!r} + ("trimesh",) if m in sys.modules]
         assert not loaded, loaded
         print("ok")
         """
     )
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "ok"
+
+
+def test_pipeline_modules_load_no_solver_or_viewer():
+    # trimesh (used by the scene stage) imports fcl itself when it is installed; the rest stay out
+    result = run(
+        f"""
+        import sys
+        import polyroute.scene, polyroute.graph, polyroute.encoding, polyroute.manipulation
+        import polyroute.cli
+        loaded = [m for m in {HEAVY!r} if m in sys.modules and m != "fcl"]
+        assert not loaded, loaded
+        print("ok")
+        """
+    )
+    assert result.returncode == 0, result.stderr
 
 
 def test_coacd_through_polyroute_then_pinocchio_parses_urdf():
