@@ -29,6 +29,9 @@ from polyroute.sequences import OUTSIDE
 
 Phase = Literal["move", "free_end", "tunnel_move", "restore"]
 
+#: Clearance to the fixtures a pick point should have so that open fingers fit around it [m].
+GRIPPER_ROOM_M = 0.02
+
 
 @dataclass(frozen=True, eq=False)
 class CablePoint:
@@ -128,12 +131,32 @@ class _Goal:
         d = self.samples[b] - self.samples[a]
         return d / max(float(np.linalg.norm(d)), 1e-12)
 
+    def _roomy(self, a: int, b: int, *, target: int | None = None) -> int:
+        """The sample of ``[a, b)`` nearest ``target`` with room for the gripper.
+
+        ``target`` defaults to the middle; without room anywhere, the sample with the most.
+        """
+        if getattr(self, "_clearance", None) is None:
+            self._clearance = fixture_clearance_m(self.graph, self.samples)
+        middle = (a + b - 1) // 2 if target is None else target
+        candidates = np.arange(a, b)
+        roomy = candidates[self._clearance[a:b] >= GRIPPER_ROOM_M]
+        if len(roomy):
+            return int(roomy[np.argmin(np.abs(roomy - middle))])
+        return int(candidates[np.argmax(self._clearance[a:b])])
+
     def at(self, j: int) -> PlacePoint:
         vertex = self.plan.goal[j]
         if self.config is not None and len(self.spans) == len(self.plan.goal):
-            a, b = self.spans[j]
-            k = (a + b - 1) // 2
-            return PlacePoint(self.samples[k], self._tangent(k), vertex, "goal cable")
+            k = self._roomy(*self.spans[j])
+            on_goal = PlacePoint(self.samples[k], self._tangent(k), vertex, "goal cable")
+            if self._clearance[k] >= GRIPPER_ROOM_M or vertex == OUTSIDE:
+                return on_goal
+            # no room on the goal cable in this cell: the cell point if it has more room
+            point = self.graph.representative_point(vertex, height_m=self.height_m)
+            if fixture_clearance_m(self.graph, point[None])[0] > self._clearance[k]:
+                return PlacePoint(point, self._tangent(k), vertex, "cell")
+            return on_goal
         if vertex == OUTSIDE:
             return PlacePoint(self.graph.outside_point(), None, OUTSIDE, "outside")
         point = self.graph.representative_point(vertex, height_m=self.height_m)
@@ -147,8 +170,9 @@ class _Goal:
         if j <= 0 or j >= len(goal):
             return self.at(min(max(j, 0), len(goal) - 1))
         if self.config is not None and len(self.spans) == len(goal):
-            k = self.spans[j][0]
-            return PlacePoint(self.samples[k], self._tangent(k), goal[j], "goal cable")
+            k = self._roomy(self.spans[j - 1][0], self.spans[j][1], target=self.spans[j][0])
+            vertex = goal[j] if k >= self.spans[j][0] else goal[j - 1]
+            return PlacePoint(self.samples[k], self._tangent(k), vertex, "goal cable")
         a, b = goal[j - 1], goal[j]
         if self.graph.has_edge(a, b):
             p = portal_point(self.graph, a, b, height_m=self.height_m)
@@ -167,6 +191,14 @@ def _cable_point(config: Configuration, sample: int) -> CablePoint:
     )
 
 
+def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray:
+    """Lower bound of each point's distance to the nearest fixture piece [m] (inf if none)."""
+    clearance = np.full(len(points_m), np.inf)
+    for _, piece in graph.fixture_pieces:
+        clearance = np.minimum(clearance, piece.signed_distance_bound(points_m))
+    return clearance
+
+
 class _Graspable:
     """Samples of the current cable that a gripper coming from above can reach."""
 
@@ -174,6 +206,45 @@ class _Graspable:
         self.samples = np.flatnonzero(graph.graspable_mask[config.sample_vertices + 1])
         if not len(self.samples):
             raise ManipulationError("no sample of the cable lies in a cell reachable from above")
+        self.config, self.graph = config, graph
+        self._clearance: np.ndarray | None = None
+
+    @property
+    def clearance_m(self) -> np.ndarray:
+        """Fixture clearance of every sample of the cable [m], computed once."""
+        if self._clearance is None:
+            self._clearance = fixture_clearance_m(self.graph, self.config.samples_m)
+        return self._clearance
+
+    def best_near(self, a: int, b: int, target: int, *, enough_m: float) -> int:
+        """The graspable sample of ``[a, b)`` nearest ``target`` with room for the gripper."""
+        inside = self.samples[(self.samples >= a) & (self.samples < b)]
+        if not len(inside):
+            return self.nearest(target)
+        clearance = self.clearance_m[inside]
+        roomy = inside[clearance >= enough_m]
+        if len(roomy):
+            return int(roomy[np.argmin(np.abs(roomy - target))])
+        return int(inside[np.argmax(clearance)])
+
+    def best_in_span(self, span: tuple[int, int], *, enough_m: float) -> int:
+        """The graspable sample of ``span`` nearest its middle with room for the gripper.
+
+        Room means at least ``enough_m`` clearance to the fixtures. Where the whole span is too
+        tight (a small cell hugging a post), the search widens to the cable on either side,
+        up to one span length each way, then takes the sample with the most clearance.
+        """
+        a, b = span
+        middle = (a + b - 1) // 2
+        for widen in (0, max(b - a, 1)):
+            lo, hi = max(a - widen, 0), min(b + widen, len(self.config.samples_m))
+            inside = self.samples[(self.samples >= lo) & (self.samples < hi)]
+            roomy = inside[self.clearance_m[inside] >= enough_m]
+            if len(roomy):
+                return int(roomy[np.argmin(np.abs(roomy - middle))])
+        if not len(inside):
+            return self.nearest(middle)
+        return int(inside[np.argmax(self.clearance_m[inside])])
 
     def nearest(self, sample: int) -> int:
         """The graspable sample nearest ``sample`` (the earlier one on a tie)."""
@@ -241,11 +312,6 @@ def _as_config(
     return value if isinstance(value, Configuration) else encode(value, graph, options=options)
 
 
-def _span_middle(config: Configuration, i: int) -> int:
-    a, b = config.spans[i]
-    return (a + b - 1) // 2
-
-
 def _expand(
     index: int,
     action: EditAction,
@@ -260,15 +326,18 @@ def _expand(
     n = len(current.vertices)
     if action.op == "insert":
         i_at = min(i_next, n - 1)
-        pick_sample = current.spans[i_at][0] if n else 0
+        lo = current.spans[max(i_at - 1, 0)][0]
+        pick_sample = grasp.best_near(
+            lo, current.spans[i_at][1], current.spans[i_at][0], enough_m=GRIPPER_ROOM_M
+        )
         place = places.at(action.j)
         what = f"insert goal vertex {action.vertex_to} (j={action.j})"
     elif action.op == "remove":
-        pick_sample = _span_middle(current, action.i)
+        pick_sample = grasp.best_in_span(current.spans[action.i], enough_m=GRIPPER_ROOM_M)
         place = places.crossing(j_next)
         what = f"remove vertex {action.vertex_from} (i={action.i})"
     else:
-        pick_sample = _span_middle(current, action.i)
+        pick_sample = grasp.best_in_span(current.spans[action.i], enough_m=GRIPPER_ROOM_M)
         place = places.at(action.j)
         what = f"replace vertex {action.vertex_from} (i={action.i}) by {action.vertex_to}"
     pick = _cable_point(current, grasp.nearest(pick_sample))
@@ -303,9 +372,18 @@ def _expand(
             "cell",
         )
     )
+    # the freed end lies at the staging point: the tunnel move and the restores pick it there
+    end_sample = current.spans[order[-1]][0] if head else current.spans[order[-1]][1] - 1
+    gathered = CablePoint(
+        position_m=staging.position_m,
+        arc_length_m=float(current.arc_length_m[end_sample]),
+        tangent=current.tangent_at(end_sample),
+        sample=int(end_sample),
+        vertex=staging.vertex,
+    )
     out = []
     for t, element in enumerate(order):
-        sample = grasp.nearest(_span_middle(current, element))
+        sample = grasp.best_in_span(current.spans[element], enough_m=GRIPPER_ROOM_M)
         out.append(
             step(
                 t,
@@ -315,9 +393,9 @@ def _expand(
                 f"free the cable end: lift element {element} out, lay it by the tunnel",
             )
         )
-    out.append(step(k_total, "tunnel_move", pick, place, f"tunnel move: {what}"))
+    out.append(step(k_total, "tunnel_move", gathered, place, f"tunnel move: {what}"))
     for t, element in enumerate(reversed(order)):
-        sample = grasp.nearest(_span_middle(current, element))
+        sample = grasp.best_in_span(current.spans[element], enough_m=GRIPPER_ROOM_M)
         back = PlacePoint(
             current.samples_m[sample],
             current.tangent_at(sample),
@@ -328,7 +406,7 @@ def _expand(
             step(
                 k_total + 1 + t,
                 "restore",
-                _cable_point(current, sample),
+                gathered,
                 back,
                 f"lay the freed part back: element {element}",
             )
@@ -352,7 +430,7 @@ def _fixed_points(
     after = [i for i, _ in kept if i is not None and i > i_pick]
 
     def point(i: int) -> CablePoint:
-        return _cable_point(current, grasp.nearest(_span_middle(current, i)))
+        return _cable_point(current, grasp.best_in_span(current.spans[i], enough_m=GRIPPER_ROOM_M))
 
     return (point(max(before)) if before else None, point(min(after)) if after else None)
 

@@ -125,6 +125,17 @@ class CollisionWorld:
             for m in moving:
                 gm.addCollisionPair(pin.CollisionPair(m, e))
         self._gm = gm
+        self._coal = coal
+        self._env_shapes = [
+            (gm.geometryObjects[e].geometry, gm.geometryObjects[e].placement) for e in env
+        ]
+        spec = robot.gripper
+        T_tcp_tool = np.eye(4)
+        T_tcp_tool[2, 3] = -spec.tcp_offset_m
+        self._gripper_boxes = [
+            (coal.Box(*size), T_tcp_tool @ _translation(centre))
+            for _, size, centre in spec.boxes_tool()
+        ]
         self._gd = pin.GeometryData(gm)
         self._gd_world = pin.GeometryData(gm)  # distances to the work cell only
         for k in range(n_self):
@@ -148,6 +159,23 @@ class CollisionWorld:
     def n_world_pairs(self) -> int:
         """Number of robot-versus-work-cell pairs checked."""
         return len(self._pairs) - self._n_self
+
+    def gripper_clear(self, T_world_tcp: np.ndarray) -> bool:
+        """Whether the gripper alone, with its TCP at ``T_world_tcp``, touches no work-cell object.
+
+        Independent of the arm: a pose that fails here fails for every IK solution, so callers
+        skip it before solving.
+        """
+        pin, coal = self._pin, self._coal
+        T_base_tcp = self.robot.T_base_world @ np.asarray(T_world_tcp, dtype=float)
+        request, result = coal.CollisionRequest(), coal.CollisionResult()
+        for box, T_tcp_box in self._gripper_boxes:
+            placement = pin.SE3(T_base_tcp @ T_tcp_box)
+            for shape, env_placement in self._env_shapes:
+                result.clear()
+                if coal.collide(box, placement, shape, env_placement, request, result):
+                    return False
+        return True
 
     def in_collision(self, q: np.ndarray) -> bool:
         """Whether ``q`` touches the work cell or the robot itself (stops at the first hit)."""
@@ -223,3 +251,9 @@ def _convex(coal: Any, vertices_m: np.ndarray, faces: np.ndarray) -> Any:
     triangles = coal.StdVec_Triangle()
     triangles.extend([coal.Triangle(int(a), int(b), int(c)) for a, b, c in faces])
     return coal.Convex(points, triangles)
+
+
+def _translation(p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T

@@ -136,10 +136,28 @@ def top_down_pose(p_world_m: np.ndarray, closing_axis_world: np.ndarray) -> np.n
     return T
 
 
-def grasp_yaw_candidates(p_world_m: np.ndarray, tangent: np.ndarray) -> tuple[np.ndarray, ...]:
-    """The two top-down TCP poses for a point, 180 degrees apart about the vertical."""
+#: Yaw offsets [rad] tried after the exact grasp (fingers square to the cable): a slanted grasp
+#: still holds a cable and lets the fingers clear a nearby fixture.
+YAW_OFFSETS_RAD = (0.0, np.pi / 6, -np.pi / 6, np.pi / 3, -np.pi / 3)
+
+
+def grasp_yaw_candidates(
+    p_world_m: np.ndarray,
+    tangent: np.ndarray,
+    *,
+    yaw_offsets_rad: tuple[float, ...] = YAW_OFFSETS_RAD,
+) -> tuple[np.ndarray, ...]:
+    """Top-down TCP poses for a point: for each yaw offset, the two poses 180 degrees apart.
+
+    The first two close the fingers square to the cable; later ones are slanted by the offsets.
+    """
     c = closing_axis(tangent)
-    return top_down_pose(p_world_m, c), top_down_pose(p_world_m, -c)
+    poses = []
+    for offset in yaw_offsets_rad:
+        cs, sn = np.cos(offset), np.sin(offset)
+        axis = np.array([cs * c[0] - sn * c[1], sn * c[0] + cs * c[1], 0.0])
+        poses += [top_down_pose(p_world_m, axis), top_down_pose(p_world_m, -axis)]
+    return tuple(poses)
 
 
 def _lifted(T: np.ndarray, z_m: float) -> np.ndarray:

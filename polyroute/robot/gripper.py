@@ -36,10 +36,10 @@ class GripperSpec:
     """
 
     tcp_offset_m: float = DEFAULT_TCP_OFFSET_M
-    palm_size_m: tuple[float, float, float] = (0.04, 0.08, 0.04)
-    finger_width_m: float = 0.02
-    finger_thickness_m: float = 0.01
-    opening_m: float = 0.04
+    palm_size_m: tuple[float, float, float] = (0.03, 0.05, 0.04)
+    finger_width_m: float = 0.01
+    finger_thickness_m: float = 0.006
+    opening_m: float = 0.016
 
     def __post_init__(self) -> None:
         sizes = (*self.palm_size_m, self.finger_width_m, self.finger_thickness_m, self.opening_m)

@@ -54,6 +54,9 @@ class MotionOptions:
             scene owns the base pose); otherwise the robot's own ``T_world_base`` is used.
         ik: IK solver settings; more restarts than a plain solve, because a converged pose in
             collision counts as a failed start and the free IK branch must still be found.
+        release_lifts_m: heights above the place point tried, in order, when the gripper
+            cannot reach the place point itself without touching a fixture (a cable pressed
+            into a clip slot or laid between close posts is released from above) [m].
     """
 
     clearance_m: float = 0.05
@@ -64,6 +67,7 @@ class MotionOptions:
     branch_attempts: int = 8
     use_scene_base: bool = True
     ik: IKOptions = field(default_factory=lambda: IKOptions(max_restarts=30))
+    release_lifts_m: tuple[float, ...] = (0.0, 0.01, 0.02, 0.03)
 
     def __post_init__(self) -> None:
         if self.clearance_m <= 0 or self.grasp_min_height_m < 0 or self.max_joint_step_rad <= 0:
@@ -269,7 +273,10 @@ class _Planner:
         ]
         first = self._solve_group(name, picks, q_prev)
         places = [
-            place_targets(T, safe_z_m=self.safe_z_m) for T in grasp_yaw_candidates(place_p, place_t)
+            place_targets(T, safe_z_m=self.safe_z_m)
+            for lift in self.options.release_lifts_m
+            if place_p[2] + lift < self.safe_z_m
+            for T in grasp_yaw_candidates(place_p + np.array([0.0, 0.0, lift]), place_t)
         ]
         second = self._solve_group(name, places, first[-1].q)
         return first + second
@@ -279,8 +286,9 @@ class _Planner:
     ) -> tuple[Waypoint, ...]:
         """Solve a pick or place group for the first grasp yaw and IK branch that works.
 
-        The low waypoint (``grasp`` / ``lower``, index 1) is the most constrained: it is solved
-        first, the others are seeded from it so the whole group stays on one IK branch. Branch
+        Candidates are tried a pair at a time (the two poses of one grasp axis), in the given
+        order: square to the cable first, then slanted, then lifted releases. The low waypoint
+        (``grasp`` / ``lower``, index 1) is the most constrained: it is solved first, the others are seeded from it so the whole group stays on one IK branch. Branch
         attempts beyond the first start from seeded random configurations.
         """
         rng = np.random.default_rng(self.options.ik.seed)
@@ -289,25 +297,35 @@ class _Planner:
             rng.uniform(self.robot.q_lower, self.robot.q_upper)
             for _ in range(self.options.branch_attempts - 2)
         ]
-        keys: list[tuple[float, int, IKResult]] = []
         first_failure: dict[int, _Failure] = {}
-        for k, group in enumerate(candidates):
-            seen: list[np.ndarray] = []
-            for j, seed in enumerate(seeds):
-                result = self._ik(group[1], seed, restart_seed=self.options.ik.seed + j)
-                if not result.success:
-                    first_failure.setdefault(k, self._ik_failure(group[1], result))
+        failures: list[_Failure] = []
+        # candidates come in pairs 180 degrees apart (one grasp axis): solve a pair, try its
+        # solutions by joint motion, and move to the next (slanted, lifted) pair only if needed
+        for tier in range(0, len(candidates), 2):
+            keys: list[tuple[float, int, IKResult]] = []
+            for k in range(tier, min(tier + 2, len(candidates))):
+                group = candidates[k]
+                if not self.world.gripper_clear(group[1].T_world_tcp):
+                    first_failure.setdefault(k, self._gripper_failure(group[1]))
                     continue
-                if any(np.max(np.abs(result.q - q)) < 1e-3 for q in seen):
-                    continue
-                seen.append(result.q)
-                keys.append((float(np.linalg.norm(result.q - q_prev)), k, result))
-        failures = list(first_failure.values())
-        for _, k, key in sorted(keys, key=lambda item: (item[0], item[1])):
-            result = self._try_group(candidates[k], q_prev, key)
-            if isinstance(result, tuple):
-                return result
-            failures.insert(0, result) if not failures else failures.append(result)
+                seen: list[np.ndarray] = []
+                for j, seed in enumerate(seeds):
+                    result = self._ik(group[1], seed, restart_seed=self.options.ik.seed + j)
+                    if not result.success:
+                        first_failure.setdefault(k, self._ik_failure(group[1], result))
+                        continue
+                    if any(np.max(np.abs(result.q - q)) < 1e-3 for q in seen):
+                        continue
+                    seen.append(result.q)
+                    keys.append((float(np.linalg.norm(result.q - q_prev)), k, result))
+            for _, k, key in sorted(keys, key=lambda item: (item[0], item[1])):
+                result = self._try_group(candidates[k], q_prev, key)
+                if isinstance(result, tuple):
+                    return result
+                failures.append(result)
+        failures = failures[:1] + list(first_failure.values()) + failures[1:]
+        if not failures:
+            raise MotionPlanningError(step, "grasp", "no grasp candidates were given", None)
         worst = failures[0]
         others = "; ".join(f"{f.waypoint}: {f.reason}" for f in failures[1:3])
         raise MotionPlanningError(
@@ -334,6 +352,14 @@ class _Planner:
 
     def _acceptable(self, q: np.ndarray) -> bool:
         return not self.world.in_collision(q)
+
+    def _gripper_failure(self, target: WaypointTarget) -> _Failure:
+        return _Failure(
+            target.name,
+            "the gripper itself is in collision with a fixture or the board at this pose "
+            "(whatever the arm does)",
+            None,
+        )
 
     def _ik_failure(self, target: WaypointTarget, result: IKResult) -> _Failure:
         if result.rejected:
