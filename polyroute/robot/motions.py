@@ -288,8 +288,9 @@ class _Planner:
 
         Candidates are tried a pair at a time (the two poses of one grasp axis), in the given
         order: square to the cable first, then slanted, then lifted releases. The low waypoint
-        (``grasp`` / ``lower``, index 1) is the most constrained: it is solved first, the others are seeded from it so the whole group stays on one IK branch. Branch
-        attempts beyond the first start from seeded random configurations.
+        (``grasp`` / ``lower``, index 1) is the most constrained: it is solved first, the others
+        are seeded from it so the whole group stays on one IK branch. Branch attempts beyond the
+        first start from seeded random configurations.
         """
         rng = np.random.default_rng(self.options.ik.seed)
         seeds = [q_prev, self.robot.q_home if self.q_via is None else self.q_via]
