@@ -117,7 +117,8 @@ def cable_through_walk(
     if len(points) == 1:  # one vertex: a short cable inside that cell (or beside the board)
         vertex = walk[0]
         target = (
-            graph.outside_point(graph.outside_point()) if vertex == OUTSIDE
+            graph.outside_point(graph.outside_point())
+            if vertex == OUTSIDE
             else graph.cells[vertex].centroid_m
         )
         points.append(0.5 * (points[0] + target) if vertex != OUTSIDE else target)
@@ -137,3 +138,23 @@ def random_walk(
             options = list(graph.neighbors(walk[-1]))
         walk.append(int(rng.choice(options)))
     return walk
+
+
+def random_cable_walk(
+    graph: SpatialGraph, rng: np.random.Generator, *, min_cells: int = 4, max_cells: int = 24
+) -> list[int]:
+    """A random self-avoiding walk that enters the work cell from ``-1`` and leaves it again.
+
+    After ``min_cells`` cells the walk leaves as soon as it touches the outside; it restarts
+    (deterministically, from ``rng``) when it gets stuck or grows past ``max_cells``.
+    """
+    for _ in range(1000):
+        walk = [OUTSIDE]
+        while len(walk) <= max_cells:
+            options = [v for v in graph.neighbors(walk[-1]) if v not in walk]
+            if len(walk) > min_cells and graph.has_edge(walk[-1], OUTSIDE):
+                return [*walk, OUTSIDE]
+            if not options:
+                break
+            walk.append(int(rng.choice(options)))
+    raise GraphError("no random walk from the outside back to it was found in 1000 tries")

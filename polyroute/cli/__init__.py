@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
 from polyroute.errors import PolyrouteError
 
 #: Subcommand modules, in the order ``polyroute --help`` lists them.
-COMMANDS: tuple[str, ...] = ("demo", "decompose", "encode", "plan")
+COMMANDS: tuple[str, ...] = ("demo", "decompose", "encode", "plan", "route", "view")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,6 +46,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"polyroute {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into a reader that stopped early (`| head`)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 def _version() -> str:

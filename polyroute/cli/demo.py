@@ -1,52 +1,134 @@
-"""``polyroute demo``: the whole pipeline on a bundled work cell."""
+"""``polyroute demo``: the whole pipeline on a bundled work cell, ending in a meshcat page."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 import time
+from pathlib import Path
 
-from polyroute.cli.common import add_scene_arguments, load
-from polyroute.encoding import encode, read_cable
-from polyroute.errors import SceneError
+import numpy as np
+
+from polyroute.cables import cable_through_walk, random_cable_walk
+from polyroute.cli.common import LoadedScene, add_scene_arguments, load
+from polyroute.cli.plan import format_table
+from polyroute.cli.route import format_robot, format_steps, plan_robot
+from polyroute.encoding import Configuration, encode, read_cable
+from polyroute.errors import PolyrouteError, SceneError
+from polyroute.manipulation import manipulation_plan
+from polyroute.routing import plan_route
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``demo`` subcommand."""
     parser = subparsers.add_parser(
         "demo",
-        help="run the pipeline on a bundled work cell",
-        description="Decompose a bundled work cell, encode its current and goal cables and "
-        "print what the pipeline finds.",
+        help="run the whole pipeline on a bundled work cell",
+        description="Decompose a work cell (cached), encode a current and a goal cable, plan "
+        "the re-routing, solve the UR3's waypoints and write a meshcat page.",
     )
     add_scene_arguments(parser, positional=False)
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="draw random current and goal cables from this seed (default: the "
+        "scene's bundled cables/current.csv and cables/goal.csv)",
+    )
+    parser.add_argument(
+        "--html",
+        type=Path,
+        default=Path("polyroute-demo.html"),
+        help="page to write (default: %(default)s)",
+    )
+    parser.add_argument("--no-robot", action="store_true", help="skip the UR3 stage")
     parser.set_defaults(func=run)
+
+
+def demo_cables(loaded: LoadedScene, seed: int | None) -> tuple[Configuration, Configuration]:
+    """The current and goal configurations: bundled files, or random cables from ``seed``."""
+    graph = loaded.graph
+    if seed is None:
+        folder = loaded.scene.folder
+        files = [folder / "cables" / f"{n}.csv" for n in ("current", "goal")] if folder else []
+        if not files or not all(f.is_file() for f in files):
+            raise SceneError(
+                f"scene {loaded.scene.name!r} has no cables/current.csv and cables/goal.csv; "
+                f"pass --seed N to draw random cables instead"
+            )
+        return tuple(encode(read_cable(f), graph) for f in files)  # type: ignore[return-value]
+    rng = np.random.default_rng(seed)
+    height = loaded.scene.cable_radius_m
+    cables = [
+        cable_through_walk(graph, random_cable_walk(graph, rng), height_m=height) for _ in range(2)
+    ]
+    return encode(cables[0], graph), encode(cables[1], graph)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``polyroute demo``."""
     start = time.perf_counter()
     loaded = load(args)
-    folder = loaded.scene.folder
-    if folder is None or not (folder / "cables" / "current.csv").is_file():
-        raise SceneError(
-            f"scene {loaded.scene.name!r} has no cables/current.csv and cables/goal.csv for the "
-            f"demo"
-        )
-    current = encode(read_cable(folder / "cables" / "current.csv"), loaded.graph)
-    goal = encode(read_cable(folder / "cables" / "goal.csv"), loaded.graph)
     g = loaded.graph
+    current, goal = demo_cables(loaded, args.seed)
     print(
         f"work cell   {loaded.scene.name}: {len(loaded.scene.fixtures)} fixtures, "
         f"{len(g.cells)} convex cells ({len(g.tunnel_vertices)} tunnel cells), "
         f"{g.graph.number_of_edges()} graph edges"
+        f"{' (decomposition cached)' if loaded.decomposition.from_cache else ''}"
     )
     for name, config in (("current", current), ("goal", goal)):
         tunnels = [v for v in config.vertices if g.is_tunnel(v)]
         print(f"{name:<8}    {' '.join(map(str, config.vertices))}")
         print(
-            f"{'':<8}    {config.length_m:.3f} m, {len(config)} vertices, tunnels: "
+            f"{'':<8}    {config.length_m:.3f} m, {len(config)} vertices, tunnel cells: "
             f"{' '.join(map(str, tunnels)) or 'none'}"
         )
-    print(f"total       {time.perf_counter() - start:.2f} s", file=sys.stderr)
+    t_plan = time.perf_counter()
+    edit = plan_route(current, goal, graph=g)
+    plan = manipulation_plan(edit, g, current_points=current, goal_points=goal)
+    plan_ms = (time.perf_counter() - t_plan) * 1e3
+    print()
+    print(format_table(edit))
+    print(f"planned in {plan_ms:.2f} ms: {plan.n_steps} elementary pick-and-place steps")
+    print()
+    print(format_steps(plan))
+    robot_plan, robot = None, None
+    if not args.no_robot and plan.steps:
+        try:
+            robot_plan = plan_robot(loaded, plan)
+            from polyroute.robot import UR3
+
+            robot = UR3()
+            print()
+            print(format_robot(robot_plan))
+        except PolyrouteError as exc:
+            print(f"\nrobot: {exc}")
+    from polyroute.viz import write_scene_html
+
+    html = write_scene_html(
+        args.html,
+        scene=loaded.scene,
+        decomposition=loaded.decomposition,
+        graph=g,
+        current=current,
+        goal=goal,
+        manipulation=plan,
+        robot_plan=robot_plan,
+        robot=robot,
+        title=f"polyroute demo: {loaded.scene.name}",
+    )
+    print()
+    print(f"wrote {html.resolve()}  (open it in a browser; it works offline)")
+    print(
+        f"live viewer: polyroute view {loaded.scene.name} --cable {_cable_hint(loaded, args.seed)}"
+    )
+    print(f"total {time.perf_counter() - start:.1f} s", file=sys.stderr)
     return 0
+
+
+def _cable_hint(loaded: LoadedScene, seed: int | None) -> str:
+    folder = loaded.scene.folder
+    if seed is None and folder is not None:
+        return f"{folder / 'cables' / 'current.csv'} --goal {folder / 'cables' / 'goal.csv'}"
+    return "CURRENT.csv --goal GOAL.csv"

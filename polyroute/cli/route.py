@@ -1,0 +1,172 @@
+"""``polyroute route SCENE CURRENT GOAL``: encode, plan and map a re-routing onto the cable."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from polyroute.cli.common import LoadedScene, add_scene_arguments, load, print_json
+from polyroute.cli.plan import format_table, plan_to_json
+from polyroute.encoding import Configuration, configuration_from_string, encode, read_cable
+from polyroute.manipulation import ManipulationPlan, manipulation_plan
+from polyroute.routing import plan_route
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``route`` subcommand."""
+    parser = subparsers.add_parser(
+        "route",
+        help="plan the pick-and-place steps from a current to a goal cable",
+        description="Encode CURRENT (cable points file), plan to GOAL (a cable points file or "
+        "a configuration such as '-1 4 7 -1') and print every pick-and-place step.",
+    )
+    add_scene_arguments(parser)
+    parser.add_argument("current", metavar="CURRENT", help="current cable points file")
+    parser.add_argument("goal", metavar="GOAL", help="goal cable points file or configuration")
+    parser.add_argument(
+        "--directed",
+        action="store_true",
+        help="the cable has a fixed head and tail: do not try the reversed goal",
+    )
+    parser.add_argument(
+        "--robot",
+        choices=("ur3",),
+        default=None,
+        help="also solve the arm's joint waypoints for every step",
+    )
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.set_defaults(func=run)
+
+
+def goal_argument(text: str, loaded: LoadedScene) -> Configuration | tuple[int, ...]:
+    """A goal given as a cable file (encoded) or as a configuration string."""
+    path = Path(text)
+    if path.suffix.lower() in (".npy", ".csv", ".json") or path.is_file():
+        return encode(read_cable(path), loaded.graph)
+    return configuration_from_string(text)
+
+
+def step_rows(plan: ManipulationPlan) -> list[dict[str, Any]]:
+    """One JSON-able row per manipulation step."""
+
+    def point(p: Any) -> Any:
+        return None if p is None else np.round(p.position_m, 5).tolist()
+
+    return [
+        {
+            "name": s.name,
+            "action": s.action_index,
+            "kind": s.kind,
+            "phase": s.phase,
+            "pick_m": point(s.pick),
+            "pick_arc_length_m": round(s.pick.arc_length_m, 5),
+            "pick_vertex": s.pick.vertex,
+            "place_m": point(s.place),
+            "place_vertex": s.place.vertex,
+            "place_source": s.place.source,
+            "fixed_before_m": point(s.fixed_before),
+            "fixed_after_m": point(s.fixed_after),
+            "description": s.description,
+        }
+        for s in plan.steps
+    ]
+
+
+def format_steps(plan: ManipulationPlan) -> str:
+    """The steps as a readable table (positions in millimetres)."""
+
+    def mm(p: np.ndarray) -> str:
+        return "(" + ", ".join(f"{v * 1000:6.1f}" for v in p) + ")"
+
+    lines = [f"{'step':<7} {'kind':<8} {'phase':<12} {'pick [mm]':<26} {'place [mm]':<26} what"]
+    for s in plan.steps:
+        lines.append(
+            f"{s.name:<7} {s.kind:<8} {s.phase:<12} {mm(s.pick.position_m):<26} "
+            f"{mm(s.place.position_m):<26} {s.description}"
+        )
+    return "\n".join(lines)
+
+
+def robot_rows(robot_plan: Any) -> list[dict[str, Any]]:
+    """Joint waypoints per step, JSON-able."""
+    return [
+        {
+            "step": motion.step_name,
+            "waypoints": [
+                {
+                    "name": w.name,
+                    "q_rad": np.round(w.q, 5).tolist(),
+                    "tcp_m": np.round(w.T_world_tcp[:3, 3], 5).tolist(),
+                    "min_clearance_m": round(float(w.min_clearance_m), 5),
+                }
+                for w in motion.waypoints
+            ],
+        }
+        for motion in robot_plan.steps
+    ]
+
+
+def format_robot(robot_plan: Any) -> str:
+    """The joint waypoints as a readable table (degrees)."""
+    lines = [f"{'step':<7} {'waypoint':<10} {'joints [deg]':<52} clearance [mm]"]
+    for motion in robot_plan.steps:
+        for w in motion.waypoints:
+            q = " ".join(f"{np.degrees(v):7.1f}" for v in w.q)
+            lines.append(
+                f"{motion.step_name:<7} {w.name:<10} {q:<52} {w.min_clearance_m * 1000:7.1f}"
+            )
+    lines.append(
+        f"{sum(len(m.waypoints) for m in robot_plan.steps)} waypoints, min clearance "
+        f"{robot_plan.min_clearance_m * 1000:.1f} mm, {robot_plan.ik_solves} IK solves, "
+        f"{robot_plan.planning_time_s:.2f} s"
+    )
+    return "\n".join(lines)
+
+
+def plan_robot(loaded: LoadedScene, plan: ManipulationPlan) -> Any:
+    """Joint waypoints of the UR3 for every step (imports pinocchio)."""
+    from polyroute.robot import UR3, plan_motions
+
+    return plan_motions(
+        UR3(), plan, loaded.scene, fixture_pieces=loaded.decomposition.fixture_pieces
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``polyroute route``."""
+    loaded = load(args)
+    current = encode(read_cable(args.current), loaded.graph)
+    goal = goal_argument(args.goal, loaded)
+    edit = plan_route(current, goal, directed=args.directed, graph=loaded.graph)
+    plan = manipulation_plan(
+        edit,
+        loaded.graph,
+        current_points=current,
+        goal_points=goal if isinstance(goal, Configuration) else None,
+    )
+    robot_plan = plan_robot(loaded, plan) if args.robot else None
+    if args.json:
+        document: dict[str, Any] = {
+            "scene": loaded.scene.name,
+            "plan": plan_to_json(edit),
+            "steps": step_rows(plan),
+        }
+        if robot_plan is not None:
+            document["robot"] = {
+                "name": "ur3",
+                "joint_names": list(robot_plan.joint_names),
+                "min_clearance_m": robot_plan.min_clearance_m,
+                "steps": robot_rows(robot_plan),
+            }
+        print_json(document)
+        return 0
+    print(format_table(edit))
+    print()
+    print(format_steps(plan))
+    if robot_plan is not None:
+        print()
+        print(format_robot(robot_plan))
+    return 0
