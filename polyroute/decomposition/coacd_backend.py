@@ -187,8 +187,12 @@ def decompose_coacd(
             space, refined, tunnel_pieces, min_volume_m3=options.min_piece_volume_m3
         )
     records = []
+    degenerate_m3 = 0.0
     for _, solid in refined:
         vertices = _pieces.corners(solid)
+        if _pieces.hull_planes(vertices) is None:  # a flat remnant: no cell, volume reported
+            degenerate_m3 += max(solid.volume(), 0.0)
+            continue
         records.append((vertices, solid.volume(), _cells.is_tunnel(vertices, tunnel_pieces)))
     merges = 0
     if options.merge_cells:
@@ -206,7 +210,7 @@ def decompose_coacd(
         for c in cells
     ]
     volume_sum = float(sum(c.volume_m3 for c in cells))
-    dropped = float(refine_report.pop("dropped_volume_m3"))
+    dropped = float(refine_report.pop("dropped_volume_m3")) + degenerate_m3
     report: dict[str, object] = {
         "coacd_threshold": options.threshold,
         "coacd_hulls": len(hulls),

@@ -60,8 +60,11 @@ def split_tunnel_boundaries(
     while pending:
         piece, solid = pending.pop(0)
         vertices = corners(solid)
-        hits = ray_hits(samples(vertices), tunnel_pieces) if tunnel_pieces else None
-        if hits is None or hits.any(axis=1).all() or not hits.any():
+        if len(vertices) < 4 or not tunnel_pieces:
+            done.append((piece, solid))
+            continue
+        hits = ray_hits(samples(vertices), tunnel_pieces)
+        if hits.any(axis=1).all() or not hits.any():
             done.append((piece, solid))
             continue
         plane = _vertical_plane(vertices, [tunnel_pieces[k] for k in np.nonzero(hits.any(0))[0]])

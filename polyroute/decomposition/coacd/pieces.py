@@ -233,6 +233,8 @@ def _separator(a: np.ndarray, b: np.ndarray, offset_m: float) -> tuple[np.ndarra
 def _widest_gap(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, float] | None:
     """The hull facet plane of ``a`` or ``b`` with the widest gap to the other, moved midway."""
     best, best_gap = None, 0.0
+    if len(a) < 4 or len(b) < 4:
+        return None
     for first, second in ((a, b), (b, a)):
         equations = hull_planes(first)
         for e in [] if equations is None else equations:
