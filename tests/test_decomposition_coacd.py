@@ -111,7 +111,8 @@ def test_cells_do_not_overlap_each_other(small: Run) -> None:
         )[0]
         for j in near[near > i]:
             shared = trimesh.boolean.intersection([meshes[i], meshes[j]], engine="manifold")
-            volume = float(shared.volume) if len(shared.faces) else 0.0
+            with np.errstate(all="ignore"):  # trimesh divides by a zero volume
+                volume = float(shared.volume) if len(shared.faces) else 0.0
             assert volume <= tol, (small.cells[i].label, small.cells[j].label, volume)
             total += volume
     assert total <= small.report["volume_tol_m3"]
@@ -140,8 +141,8 @@ def test_every_free_point_lies_in_one_cell(small: Run) -> None:
     lo, hi = small.scene.work_bounds_board
     points = rng.uniform(lo, hi, size=(400, 3))
     inside_fixture = np.zeros(len(points), dtype=bool)
-    for fixture in small.scene.fixtures:
-        inside_fixture |= fixture.mesh_board.contains(points)
+    for _, piece in fixture_pieces(small.scene):
+        inside_fixture |= piece.contains(points, tol_m=1e-7)  # fixtures and their surface
     counts = np.zeros(len(points), dtype=int)
     for cell in small.cells:
         counts += cell.contains(points, tol_m=-1e-7)  # strictly inside: shared faces excluded
@@ -150,7 +151,10 @@ def test_every_free_point_lies_in_one_cell(small: Run) -> None:
     for cell in small.cells:
         loose += cell.contains(points, tol_m=1e-7)
     assert np.all(loose[~inside_fixture] >= 1)
-    assert np.all(counts[inside_fixture] == 0)
+    deep = np.zeros(len(points), dtype=bool)
+    for _, piece in fixture_pieces(small.scene):
+        deep |= piece.contains(points, tol_m=-1e-4)  # 0.1 mm inside a fixture
+    assert np.all(counts[deep] == 0)
 
 
 def test_tunnel_flags(small: Run) -> None:

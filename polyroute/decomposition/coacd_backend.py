@@ -74,7 +74,7 @@ class CoacdOptions:
         merge_cells: merge neighbouring cells whose union is convex.
     """
 
-    threshold: float = 0.1
+    threshold: float = 0.2
     max_convex_hull: int = -1
     preprocess_mode: Literal["auto", "on", "off"] = "auto"
     preprocess_resolution: int = 50
