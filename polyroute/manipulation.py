@@ -15,6 +15,7 @@ move, and ``k`` steps laying the freed part back. No pick point lies in a tunnel
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal
 
@@ -137,7 +138,7 @@ class _Goal:
         ``target`` defaults to the middle; without room anywhere, the sample with the most.
         """
         if getattr(self, "_clearance", None) is None:
-            self._clearance = fixture_clearance_m(self.graph, self.samples)
+            self._clearance = _LazyClearance(self.graph, self.samples)
         middle = (a + b - 1) // 2 if target is None else target
         candidates = np.arange(a, b)
         roomy = candidates[self._clearance[a:b] >= GRIPPER_ROOM_M]
@@ -191,12 +192,42 @@ def _cable_point(config: Configuration, sample: int) -> CablePoint:
     )
 
 
+def _piece_planes(graph: SpatialGraph) -> np.ndarray:
+    """(P, Hmax, 4) half-spaces of the fixture pieces, padded with never-binding planes."""
+    if "piece_planes" not in graph.derived:
+        pieces = [p for _, p in graph.fixture_pieces]
+        h_max = max((len(p.equations) for p in pieces), default=1)
+        planes = np.zeros((len(pieces), h_max, 4))
+        planes[:, :, 3] = -np.inf
+        for k, piece in enumerate(pieces):
+            planes[k, : len(piece.equations)] = piece.equations
+        graph.derived["piece_planes"] = planes
+    return graph.derived["piece_planes"]  # type: ignore[return-value]
+
+
 def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray:
     """Lower bound of each point's distance to the nearest fixture piece [m] (inf if none)."""
-    clearance = np.full(len(points_m), np.inf)
-    for _, piece in graph.fixture_pieces:
-        clearance = np.minimum(clearance, piece.signed_distance_bound(points_m))
-    return clearance
+    planes = _piece_planes(graph)
+    points = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    if not len(planes) or not len(points):
+        return np.full(len(points), np.inf)
+    values = np.einsum("phk,nk->nph", planes[:, :, :3], points) + planes[:, :, 3]
+    return values.max(axis=2).min(axis=1)
+
+
+class _LazyClearance:
+    """Fixture clearance of the samples of one cable, computed only where asked."""
+
+    def __init__(self, graph: SpatialGraph, samples_m: np.ndarray) -> None:
+        self.graph, self.samples_m = graph, samples_m
+        self.values = np.full(len(samples_m), np.nan)
+
+    def __getitem__(self, index: int | np.ndarray | slice) -> np.ndarray:
+        idx = np.atleast_1d(np.arange(len(self.samples_m))[index])
+        missing = idx[np.isnan(self.values[idx])]
+        if len(missing):
+            self.values[missing] = fixture_clearance_m(self.graph, self.samples_m[missing])
+        return self.values[index]
 
 
 class _Graspable:
@@ -207,14 +238,7 @@ class _Graspable:
         if not len(self.samples):
             raise ManipulationError("no sample of the cable lies in a cell reachable from above")
         self.config, self.graph = config, graph
-        self._clearance: np.ndarray | None = None
-
-    @property
-    def clearance_m(self) -> np.ndarray:
-        """Fixture clearance of every sample of the cable [m], computed once."""
-        if self._clearance is None:
-            self._clearance = fixture_clearance_m(self.graph, self.config.samples_m)
-        return self._clearance
+        self.clearance_m = _LazyClearance(graph, config.samples_m)
 
     def best_near(self, a: int, b: int, target: int, *, enough_m: float) -> int:
         """The graspable sample of ``[a, b)`` nearest ``target`` with room for the gripper."""
@@ -262,6 +286,7 @@ def manipulation_plan(
     cable_height_m: float = 0.003,
     encode_options: EncodeOptions | None = None,
     max_actions: int | None = None,
+    max_steps: int | None = None,
 ) -> ManipulationPlan:
     """Turn ``edit_plan`` into pick-and-place steps on the current cable.
 
@@ -275,6 +300,7 @@ def manipulation_plan(
         cable_height_m: height of the cable's centre line above a cell floor [m].
         encode_options: options used when points must be encoded here.
         max_actions: expand only the first this many non-keep actions (``None``: all).
+        max_steps: stop after this many elementary steps (``None``: all).
 
     Raises:
         ManipulationError: the plan does not belong to these configurations.
@@ -295,9 +321,10 @@ def manipulation_plan(
         if action.op != "keep":
             if max_actions is not None and expanded >= max_actions:
                 break
-            steps.extend(
-                _expand(index, action, i_next, j_next, current, graph, places, kept, grasp)
-            )
+            for step in _expand(index, action, i_next, j_next, current, graph, places, kept, grasp):
+                if max_steps is not None and len(steps) >= max_steps:
+                    break
+                steps.append(step)
             expanded += 1
         if action.i is not None:
             i_next = action.i + 1
@@ -322,7 +349,7 @@ def _expand(
     places: _Goal,
     kept: list[tuple[int | None, EditAction]],
     grasp: _Graspable,
-) -> list[ManipulationStep]:
+) -> Iterator[ManipulationStep]:
     n = len(current.vertices)
     if action.op == "insert":
         i_at = min(i_next, n - 1)
@@ -472,7 +499,7 @@ def next_action(
         goal_config, goal_seq = None, goal
     edit = plan_route(current.vertices, goal_seq, directed=directed, graph=graph)
     plan = manipulation_plan(
-        edit, graph, current_points=current, goal_points=goal_config, max_actions=1
+        edit, graph, current_points=current, goal_points=goal_config, max_actions=1, max_steps=1
     )
     return NextAction(
         step=plan.steps[0] if plan.steps else None,
