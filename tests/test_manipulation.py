@@ -1,0 +1,109 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from polyroute.cables import cable_through_walk, random_cable_walk
+from polyroute.encoding import encode, read_cable
+from polyroute.errors import ManipulationError
+from polyroute.locate import locator_for
+from polyroute.manipulation import manipulation_plan, next_action
+from polyroute.routing import plan_route
+
+SETTINGS = settings(
+    max_examples=40, deadline=None, derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+
+
+def random_pair(graph, seed):
+    rng = np.random.default_rng(seed)
+    cables = [cable_through_walk(graph, random_cable_walk(graph, rng)) for _ in range(2)]
+    return encode(cables[0], graph), encode(cables[1], graph)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 5000), with_goal_points=st.booleans())
+def test_steps_realise_the_edit_plan(nist, seed, with_goal_points):
+    g = nist.graph
+    current, goal = random_pair(g, seed)
+    edit = plan_route(current, goal, graph=g)
+    plan = manipulation_plan(
+        edit, g, current_points=current, goal_points=goal if with_goal_points else None
+    )
+    # one elementary pick-and-place per unit of cost (1 + extra of every action)
+    assert plan.n_steps == edit.cost == sum(a.cost for a in edit.actions)
+    names = [s.name for s in plan.steps]
+    assert len(set(names)) == len(names)
+    locate = locator_for(g).locate
+    for step in plan.steps:
+        # no pick in a tunnel cell, nor off the board
+        assert step.pick.vertex >= 0 and not g.is_tunnel(step.pick.vertex)
+        assert locate(step.pick.position_m[None])[0] == step.pick.vertex
+        assert np.isclose(np.linalg.norm(step.pick.tangent), 1.0)
+        if step.phase in ("move", "free_end"):  # picked where the cable lies
+            assert np.allclose(step.pick.position_m, current.samples_m[step.pick.sample])
+        action = edit.actions[step.action_index]
+        assert step.kind == action.op != "keep"
+        if step.phase in ("move", "tunnel_move") and action.op in ("replace", "insert"):
+            if step.place.source == "goal cable":
+                assert np.any(np.all(np.isclose(goal.samples_m, step.place.position_m), axis=1)) \
+                    or edit.reversed
+            if step.place.source in ("cell", "goal cable") and step.place.vertex >= 0:
+                assert locate(step.place.position_m[None])[0] == action.vertex_to
+        for fixed in (step.fixed_before, step.fixed_after):
+            if fixed is not None:
+                assert not g.is_tunnel(fixed.vertex)
+    # tunnel actions are expanded symmetrically: k frees, one move, k restores
+    for index, action in enumerate(edit.actions):
+        phases = [s.phase for s in plan.steps if s.action_index == index]
+        if action.cost > 1:
+            k = (action.cost - 1) // 2
+            assert phases == ["free_end"] * k + ["tunnel_move"] + ["restore"] * k
+
+
+def test_bundled_demo_plan(nist):
+    g = nist.graph
+    folder = nist.scene.folder / "cables"
+    current = encode(read_cable(folder / "current.csv"), g)
+    goal = encode(read_cable(folder / "goal.csv"), g)
+    edit = plan_route(current, goal, graph=g)
+    plan = manipulation_plan(edit, g, current_points=current, goal_points=goal)
+    assert plan.n_steps == edit.cost
+    assert any(s.phase == "tunnel_move" for s in plan.steps)  # it leaves bridge_1
+    kinds = {s.kind for s in plan.steps}
+    assert kinds <= {"replace", "remove", "insert"}
+    # fixed points bracket the pick along the cable for single moves
+    for s in plan.steps:
+        if s.phase == "move" and s.fixed_before is not None and s.fixed_after is not None:
+            assert s.fixed_before.arc_length_m < s.fixed_after.arc_length_m
+
+
+def test_plan_for_another_cable_is_refused(nist):
+    g = nist.graph
+    current, goal = random_pair(g, 1)
+    other, _ = random_pair(g, 2)
+    edit = plan_route(current, goal, graph=g)
+    if other.vertices != current.vertices:
+        with pytest.raises(ManipulationError, match="was made for"):
+            manipulation_plan(edit, g, current_points=other)
+
+
+def test_next_action(nist):
+    g = nist.graph
+    current, goal = random_pair(g, 7)
+    result = next_action(current.samples_m, goal, g)
+    full = manipulation_plan(
+        result.edit_plan, g, current_points=result.plan.current, goal_points=goal
+    )
+    assert result.edit_plan.cost == plan_route(current, goal, graph=g).cost
+    if full.steps:
+        assert result.step.name == full.steps[0].name
+        assert np.allclose(result.step.pick.position_m, full.steps[0].pick.position_m)
+        assert np.allclose(result.step.place.position_m, full.steps[0].place.position_m)
+    assert result.time_s > 0
+    # matched already: no step
+    done = next_action(current.samples_m, current.vertices, g)
+    assert done.step is None and done.edit_plan.cost == 0
