@@ -44,16 +44,11 @@ def main() -> None:
     parser.add_argument("--thresholds", nargs="+", type=float, default=[0.05, 0.1, 0.2])
     args = parser.parse_args()
 
-    import coacd
-    import manifold3d
-    import trimesh
+    from importlib.metadata import version
 
     print(f"python {platform.python_version()} on {platform.system()} {platform.machine()}")
     print(f"cpu: {cpu_model()} ({os.cpu_count()} logical cores)")
-    print(
-        f"coacd {getattr(coacd, '__version__', '?')}, trimesh {trimesh.__version__}, "
-        f"manifold3d {getattr(manifold3d, '__version__', '?')}"
-    )
+    print(", ".join(f"{p} {version(p)}" for p in ("coacd", "trimesh", "manifold3d", "numpy")))
     header = (
         f"| {'scene':<10} | {'thresh':>6} | {'cold s':>7} | {'coacd s':>7} | {'hulls':>5} | "
         f"{'over fix':>8} | {'rounds':>6} | {'cuts':>5} | {'cells':>5} | {'max ov m3':>9} | "
