@@ -35,6 +35,22 @@ def loaded_scenes(cache_dir) -> dict[str, Loaded]:
 
 
 @pytest.fixture(scope="session")
+def loaded_coacd(cache_dir) -> dict[str, Loaded]:
+    out = {}
+    for name in available_scenes():
+        scene = load_scene(name)
+        d = decompose(scene, backend="coacd", cache_dir=cache_dir)
+        out[name] = Loaded(scene, d, build_graph(d, scene))
+    return out
+
+
+@pytest.fixture(scope="session", params=["layered", "coacd"])
+def corpus(request, loaded_scenes, loaded_coacd) -> dict[str, Loaded]:
+    """Every bundled scene, decomposed by each backend in turn."""
+    return loaded_scenes if request.param == "layered" else loaded_coacd
+
+
+@pytest.fixture(scope="session")
 def nist(loaded_scenes) -> Loaded:
     return loaded_scenes["nist_board"]
 

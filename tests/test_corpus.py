@@ -1,4 +1,4 @@
-"""Every work cell in meshes/: geometric invariants of its decomposition and graph."""
+"""Every work cell in meshes/, with both backends: invariants of its decomposition and graph."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ SCENES = available_scenes()
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_cells_are_convex_watertight_and_positive(loaded_scenes, name):
-    cells = loaded_scenes[name].decomposition.cells
+def test_cells_are_convex_watertight_and_positive(corpus, name):
+    cells = corpus[name].decomposition.cells
     assert len(cells) > 10
     for cell in cells:
         assert is_convex(cell)
@@ -25,8 +25,8 @@ def test_cells_are_convex_watertight_and_positive(loaded_scenes, name):
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_cell_volumes_add_up_to_free_volume(loaded_scenes, name):
-    d = loaded_scenes[name].decomposition
+def test_cell_volumes_add_up_to_free_volume(corpus, name):
+    d = corpus[name].decomposition
     total = sum(c.volume_m3 for c in d.cells)
     # exact prisms for primitives; the layered approximation of CoACD pieces is reported
     allowance = d.report.get("prism_approximation_m3", 0.0) + d.report.get(
@@ -37,15 +37,15 @@ def test_cell_volumes_add_up_to_free_volume(loaded_scenes, name):
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_no_cell_straddles_a_fixture(loaded_scenes, name):
-    loaded = loaded_scenes[name]
+def test_no_cell_straddles_a_fixture(corpus, name):
+    loaded = corpus[name]
     overlaps = fixture_overlap_volumes(loaded.decomposition.cells, loaded.scene.fixture_meshes_world())
     assert overlaps.max() <= TOL.fixture_overlap_m3
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_cells_do_not_overlap_each_other(loaded_scenes, name):
-    loaded = loaded_scenes[name]
+def test_cells_do_not_overlap_each_other(corpus, name):
+    loaded = corpus[name]
     rng = np.random.default_rng(1)
     lo, hi = loaded.scene.work_bounds_board
     points = rng.uniform(lo, hi, size=(4000, 3))
@@ -54,8 +54,8 @@ def test_cells_do_not_overlap_each_other(loaded_scenes, name):
 
 
 @pytest.mark.parametrize("name", SCENES)
-def test_graph_is_connected_and_reaches_the_outside(loaded_scenes, name):
-    g = loaded_scenes[name].graph
+def test_graph_is_connected_and_reaches_the_outside(corpus, name):
+    g = corpus[name].graph
     assert nx.is_connected(g.graph)
     assert len(g.neighbors(-1)) >= 4  # at least one cell on each side wall
     for (u, v), portal in g.portals.items():
