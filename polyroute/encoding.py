@@ -227,6 +227,10 @@ def _runs(vertices: np.ndarray) -> tuple[tuple[int, ...], list[int]]:
     return tuple(int(v) for v in vertices[starts]), starts.tolist()
 
 
+#: Each refinement round cuts every segment whose end cells are not adjacent into this many.
+REFINE_SPLIT = 8
+
+
 def _refine(
     samples: np.ndarray,
     arc: np.ndarray,
@@ -235,36 +239,79 @@ def _refine(
     locator: CellLocator,
     options: EncodeOptions,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Insert samples between consecutive samples whose cells are not adjacent."""
-    change = np.flatnonzero(vertices[1:] != vertices[:-1])
-    bad = [int(k) for k in change if not graph.has_edge(int(vertices[k]), int(vertices[k + 1]))]
-    if not bad:
+    """Insert samples between consecutive samples whose cells are not adjacent.
+
+    All such segments are subdivided together, ``REFINE_SPLIT`` parts a round, one vectorised
+    location call a round, until every step is adjacent or a segment is shorter than
+    ``tol.merge_m`` (or ``max_refine_depth`` bisections' worth of rounds have run); what is left
+    is a crossing exactly through an edge or corner shared by several cells, bridged by
+    :func:`_corner_path`, or a jump across a fixture, which is an error.
+    """
+    t = np.arange(1, REFINE_SPLIT) / REFINE_SPLIT
+    rounds = max(int(np.ceil(options.max_refine_depth / np.log2(REFINE_SPLIT))), 1)
+    for _ in range(rounds):
+        bad = _non_adjacent_steps(vertices, graph)
+        if not len(bad):
+            return samples, arc, vertices
+        p, q = samples[bad], samples[bad + 1]
+        long_enough = np.linalg.norm(q - p, axis=1) >= options.tol.merge_m
+        if not long_enough.any():
+            break
+        bad, p, q = bad[long_enough], p[long_enough], q[long_enough]
+        new_pts = (p[:, None, :] + (q - p)[:, None, :] * t[None, :, None]).reshape(-1, 3)
+        new_arc = (arc[bad][:, None] + (arc[bad + 1] - arc[bad])[:, None] * t[None, :]).ravel()
+        new_v = locator.locate(new_pts, tol=options.tol)
+        samples, arc, vertices = _merge_samples(samples, arc, vertices, new_pts, new_arc, new_v)
+    bad = _non_adjacent_steps(vertices, graph)
+    if not len(bad):
         return samples, arc, vertices
-    out_s, out_a, out_v = [samples], [arc], [vertices]
-    for k in bad:
-        extra = _bridge(
+    extra = [
+        _bridge_corner(
             samples[k],
             samples[k + 1],
             int(vertices[k]),
             int(vertices[k + 1]),
-            arc[k],
-            arc[k + 1],
+            float(arc[k]),
+            float(arc[k + 1]),
             graph,
             locator,
             options,
-            depth=0,
         )
-        if extra:
-            pts, arcs, verts = zip(*extra, strict=True)
-            out_s.append(np.array(pts))
-            out_a.append(np.array(arcs))
-            out_v.append(np.array(verts))
-    all_s, all_a, all_v = np.vstack(out_s), np.concatenate(out_a), np.concatenate(out_v)
+        for k in bad
+    ]
+    pts = np.array([e[0] for row in extra for e in row]).reshape(-1, 3)
+    arcs = np.array([e[1] for row in extra for e in row])
+    verts = np.array([e[2] for row in extra for e in row], dtype=np.int64)
+    return _merge_samples(samples, arc, vertices, pts, arcs, verts)
+
+
+def _non_adjacent_steps(vertices: np.ndarray, graph: SpatialGraph) -> np.ndarray:
+    change = np.flatnonzero(vertices[1:] != vertices[:-1])
+    has_edge = graph.graph.has_edge
+    return np.array(
+        [k for k in change.tolist() if not has_edge(int(vertices[k]), int(vertices[k + 1]))],
+        dtype=np.int64,
+    )
+
+
+def _merge_samples(
+    samples: np.ndarray,
+    arc: np.ndarray,
+    vertices: np.ndarray,
+    new_pts: np.ndarray,
+    new_arc: np.ndarray,
+    new_v: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    all_a = np.concatenate([arc, new_arc])
     order = np.argsort(all_a, kind="stable")
-    return all_s[order], all_a[order], all_v[order]
+    return (
+        np.vstack([samples, new_pts])[order],
+        all_a[order],
+        np.concatenate([vertices, new_v])[order],
+    )
 
 
-def _bridge(
+def _bridge_corner(
     p: np.ndarray,
     q: np.ndarray,
     a: int,
@@ -274,35 +321,27 @@ def _bridge(
     graph: SpatialGraph,
     locator: CellLocator,
     options: EncodeOptions,
-    *,
-    depth: int,
 ) -> list[tuple[np.ndarray, float, int]]:
-    """Samples strictly between p (in a) and q (in b) that make the walk a -> b adjacent."""
-    if a == b or graph.has_edge(a, b):
-        return []
-    if depth >= options.max_refine_depth or np.linalg.norm(q - p) < options.tol.merge_m:
-        path = _corner_path(p, q, a, b, graph, locator)
-        if path is None:
-            crossed = locator.fixture_near(0.5 * (p + q), radius_m=options.tol.penetration_m)
-            if crossed is not None:
-                raise EncodingError(
-                    f"the cable passes through fixture {crossed!r} near "
-                    f"{np.round(0.5 * (p + q), 5).tolist()} m (arc length {s_p:.4f} m): it "
-                    f"crosses from cell {a} to cell {b}, which lie on the two sides of it"
-                )
+    """Samples between p (in a) and q (in b) through the cells touching their midpoint."""
+    path = _corner_path(p, q, a, b, graph, locator)
+    if path is None:
+        crossed = locator.fixture_near(0.5 * (p + q), radius_m=options.tol.penetration_m)
+        if crossed is not None:
             raise EncodingError(
-                f"the cable jumps from vertex {a} to the non-adjacent vertex {b} between "
-                f"{np.round(p, 5).tolist()} and {np.round(q, 5).tolist()} m (arc length "
-                f"{s_p:.4f} m); the decomposition may leave a gap there"
+                f"the cable passes through fixture {crossed!r} near "
+                f"{np.round(0.5 * (p + q), 5).tolist()} m (arc length {s_p:.4f} m): it "
+                f"crosses from cell {a} to cell {b}, which lie on the two sides of it"
             )
-        s_mid = (s_p + s_q) / 2
-        return [(0.5 * (p + q), s_mid, v) for v in path]
-    mid = 0.5 * (p + q)
-    s_mid = 0.5 * (s_p + s_q)
-    v = int(locator.locate(mid[None], tol=options.tol)[0])
-    left = _bridge(p, mid, a, v, s_p, s_mid, graph, locator, options, depth=depth + 1)
-    right = _bridge(mid, q, v, b, s_mid, s_q, graph, locator, options, depth=depth + 1)
-    return [*left, (mid, s_mid, v), *right]
+        raise EncodingError(
+            f"the cable jumps from vertex {a} to the non-adjacent vertex {b} between "
+            f"{np.round(p, 5).tolist()} and {np.round(q, 5).tolist()} m (arc length "
+            f"{s_p:.4f} m); the decomposition may leave a gap there"
+        )
+    n = len(path)
+    return [
+        (p + (q - p) * (k + 1) / (n + 1), s_p + (s_q - s_p) * (k + 1) / (n + 1), v)
+        for k, v in enumerate(path)
+    ]
 
 
 def _corner_path(
