@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from polyroute.errors import PolyrouteError
 
 #: Subcommand modules, in the order ``polyroute --help`` lists them.
-COMMANDS: tuple[str, ...] = ("demo", "decompose", "encode", "plan", "route", "view")
+COMMANDS: tuple[str, ...] = ("demo", "decompose", "encode", "plan", "route", "view", "study")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,139 @@
+"""``polyroute study SCENE``: closed-loop routing trials in the cable simulator.
+
+Example (the paper's experiment, three policies, two local workers)::
+
+    polyroute study nist_board --trials 200 --seed 0 --workers 2 --out results/nist
+
+Writes ``study.json``, ``trials.jsonl`` (one record per trial and variant, appended as each
+trial ends), ``summary.json`` and PNG plots into ``--out``; ``--resume`` continues a study that
+was interrupted. ``--dask ADDRESS`` runs the trials on an existing Dask cluster.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from polyroute.progress import TerminalProgress
+
+POLICY_CHOICES = ("modified", "plain", "naive")
+COST_CHOICES = ("paper", "unit")
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``study`` subcommand."""
+    parser = subparsers.add_parser(
+        "study",
+        help="closed-loop routing trials in the cable simulator",
+        description=(
+            "Run closed-loop trials on SCENE: a random start cable, a random or hand-made goal, "
+            "then route, do one action, perceive again until the goal matches or the action cap "
+            "is reached. Needs the sim extra (mujoco, dask, matplotlib)."
+        ),
+    )
+    parser.add_argument("scene", metavar="SCENE", help="scene file or folder, or a bundled name")
+    parser.add_argument("--trials", type=int, default=200, help="number of trials (default 200)")
+    parser.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
+    parser.add_argument(
+        "--policy",
+        nargs="+",
+        choices=POLICY_CHOICES,
+        default=list(POLICY_CHOICES),
+        help="policies to compare (default: all three)",
+    )
+    parser.add_argument(
+        "--tunnel-costs",
+        nargs="+",
+        choices=COST_CHOICES,
+        default=["paper"],
+        help="tunnel cost models of the modified policy (default: paper)",
+    )
+    parser.add_argument(
+        "--max-actions", type=int, default=30, help="give up after this many actions (30)"
+    )
+    parser.add_argument(
+        "--segments", type=int, default=None, help="capsules in the simulated cable (24)"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (default: CPU count)"
+    )
+    parser.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="study folder (default: study-SCENE-sSEED)"
+    )
+    parser.add_argument("--resume", action="store_true", help="continue the study in --out")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--cache-dir", type=Path, default=None, help="decomposition cache folder")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``polyroute study``."""
+    from dataclasses import replace
+
+    from polyroute.sim.base import CableParams
+    from polyroute.studies.runner import StudyOptions, run_study
+
+    cable = (
+        CableParams() if args.segments is None else replace(CableParams(), segments=args.segments)
+    )
+    options = StudyOptions(
+        scene=args.scene,
+        trials=args.trials,
+        seed=args.seed,
+        policies=tuple(dict.fromkeys(args.policy)),
+        tunnel_costs=tuple(dict.fromkeys(args.tunnel_costs)),
+        max_actions=args.max_actions,
+        cable=cable,
+        cache_dir=None if args.cache_dir is None else str(args.cache_dir),
+    )
+    out = args.out or Path(f"study-{Path(args.scene).stem}-s{args.seed}")
+    bar = None if args.quiet else _Bar(len(options.variants))
+    summary = run_study(
+        options,
+        out,
+        workers=args.workers,
+        dask_address=args.dask,
+        resume=args.resume,
+        progress=bar,
+        command="polyroute " + shlex.join(sys.argv[1:]) if sys.argv[1:] else "polyroute study",
+        plots=not args.no_plots,
+    )
+    print(f"study folder  {out}")
+    print(
+        f"{'variant':<16}{'trials':>7}{'matched':>8}{'rate':>7}{'mean':>7}{'max':>5}"
+        f"{'route med ms':>13}{'p99 ms':>8}{'failed':>7}"
+    )
+    for name, row in summary["variants"].items():
+        mean = row["mean_actions_matched"]
+        print(
+            f"{name:<16}{row['trials']:>7}{row['matched']:>8}{row['success_rate'] * 100:>6.1f}%"
+            f"{'-' if mean is None else f'{mean:.2f}':>7}{row['max_actions_matched'] or '-':>5}"
+            f"{_ms(row['route_time_median_s']):>13}{_ms(row['route_time_p99_s']):>8}"
+            f"{row['failed']:>7}"
+        )
+    return 0
+
+
+def _ms(value: float | None) -> str:
+    return "-" if value is None else f"{value * 1e3:.3f}"
+
+
+class _Bar:
+    """``trials 12/200, 9 ok, 4m10s left`` on stderr via :class:`TerminalProgress`."""
+
+    def __init__(self, variants: int) -> None:
+        self.bar = TerminalProgress(sys.stderr)
+        self.variants = max(variants, 1)
+        self.start = time.perf_counter()
+
+    def __call__(self, done: int, total: int, matched: int, finished: int) -> None:
+        elapsed = time.perf_counter() - self.start
+        left = elapsed / done * (total - done) if done else float("nan")
+        eta = "?" if left != left else f"{int(left // 60)}m{int(left % 60):02d}s"
+        self.bar(f"trials {done}/{total} ok {matched}/{finished} {eta} left", done / max(total, 1))

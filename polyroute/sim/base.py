@@ -1,0 +1,154 @@
+"""The cable-simulator interface: what the study loop needs from a physics engine.
+
+A simulator holds one cable lying on the board among the fixtures. :meth:`CableSimulator.reset`
+lays it along given points and lets it settle, :meth:`CableSimulator.pick_and_place` grasps it
+at the segment nearest a pick point, carries that segment along a lift-transfer-lower
+trajectory, releases it and lets the cable settle, and :meth:`CableSimulator.cable_points` is
+what the encoder reads. Another engine plugs in by implementing this protocol.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from polyroute.errors import PolyrouteError
+
+
+class SimulationError(PolyrouteError):
+    """The simulator cannot do what was asked, or the simulation became unstable."""
+
+
+@dataclass(frozen=True)
+class CableParams:
+    """Physical model of the cable: a chain of capsules joined by ball joints.
+
+    Attributes:
+        segments: number of capsules (the chain has ``segments + 1`` points).
+        radius_m: capsule radius [m]; ``None`` takes the scene's ``cable_radius_m``.
+        density_kg_m3: density of the capsules [kg/m^3] (1500: a PVC-jacketed copper wire).
+        bend_stiffness_nm2: bending stiffness ``EI`` of the cable [N m^2]; each ball joint gets
+            the spring ``EI / segment length`` toward straight [N m/rad].
+        damping_nms_rad: damping of each ball joint [N m s/rad].
+        friction: sliding friction coefficient against the board and the fixtures.
+    """
+
+    segments: int = 24
+    radius_m: float | None = None
+    density_kg_m3: float = 1500.0
+    bend_stiffness_nm2: float = 3e-5
+    damping_nms_rad: float = 5e-4
+    friction: float = 0.8
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Integration, gripper-motion and settling options.
+
+    Attributes:
+        timestep_s: integration step [s].
+        solver_iterations: constraint-solver iterations per step.
+        gripper_speed_m_s: speed of the gripper along its trajectory [m/s].
+        clearance_m: height kept above the tallest fixture near the transfer path [m].
+        min_lift_m: smallest lift above the pick point [m].
+        grasp_torquescale: weight of the orientation part of the grasp weld (1: the gripper
+            holds the segment's orientation as firmly as its position; small: the segment may
+            turn in the fingers and follow its neighbours, as a cable in a two-finger grasp).
+        dwell_s: time the gripper holds still at each waypoint, letting the grasped segment
+            catch up with it [s].
+        hold_max_s: longest time the gripper holds the cable still at the place point, waiting
+            for the rest of it to stop moving, before it lets go [s].
+        place_lift_m: height of the released segment's centre above the cable's resting height
+            (the drop) [m].
+        settle_min_s: shortest settling time after a release or a reset [s].
+        settle_max_s: longest settling time; the cable is said to be at rest earlier when every
+            segment moves slower than ``rest_speed_m_s`` [s].
+        rest_speed_m_s: speed under which the cable counts as at rest [m/s].
+        max_length_change: largest relative change of the chain length before the simulation
+            counts as unstable.
+    """
+
+    timestep_s: float = 0.005
+    solver_iterations: int = 10
+    gripper_speed_m_s: float = 0.3
+    clearance_m: float = 0.015
+    min_lift_m: float = 0.02
+    grasp_torquescale: float = 1.0
+    dwell_s: float = 0.05
+    hold_max_s: float = 0.5
+    place_lift_m: float = 0.001
+    settle_min_s: float = 0.1
+    settle_max_s: float = 1.0
+    rest_speed_m_s: float = 0.005
+    max_length_change: float = 0.05
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """What one simulator call did.
+
+    Attributes:
+        sim_time_s: simulated time the call took [s].
+        wall_time_s: wall-clock time the call took [s].
+        at_rest: the cable was at rest when the call returned.
+        max_speed_m_s: fastest segment speed at the end [m/s].
+        picked_segment: index of the grasped segment (``None`` for a reset or a settle).
+        pick_error_m: distance from the pick point to the grasped segment's axis [m].
+        place_error_m: distance from the grasped point of the segment to the place point at
+            the moment of release [m].
+    """
+
+    sim_time_s: float
+    wall_time_s: float
+    at_rest: bool
+    max_speed_m_s: float
+    picked_segment: int | None = None
+    pick_error_m: float | None = None
+    place_error_m: float | None = None
+
+
+@runtime_checkable
+class CableSimulator(Protocol):
+    """A physics engine simulating one cable on a work cell."""
+
+    @property
+    def cable(self) -> CableParams:
+        """The cable model in use (radius resolved)."""
+        ...
+
+    @property
+    def length_m(self) -> float:
+        """Rest length of the current cable [m]."""
+        ...
+
+    def reset(self, points_m: np.ndarray, *, settle: bool = True) -> SimResult:
+        """Lay a cable of the polyline's length along ``points_m`` (world, [m]) and settle it."""
+        ...
+
+    def pick_and_place(
+        self,
+        pick_m: np.ndarray,
+        place_m: np.ndarray,
+        *,
+        place_tangent: np.ndarray | None = None,
+    ) -> SimResult:
+        """Grasp at ``pick_m``, carry the grasped point to ``place_m``, release, settle.
+
+        Args:
+            pick_m: (3,) world point on or near the cable [m]; the gripper grasps the nearest
+                segment at the point of its axis nearest ``pick_m``.
+            place_m: (3,) world point where the grasped point is put down [m].
+            place_tangent: (3,) direction the grasped segment should lie along at the place
+                point, or ``None`` to keep its heading.
+        """
+        ...
+
+    def settle(self, *, max_time_s: float | None = None) -> SimResult:
+        """Let the cable come to rest (at most ``max_time_s``)."""
+        ...
+
+    def cable_points(self) -> np.ndarray:
+        """(segments + 1, 3) world points along the cable's centre line [m]."""
+        ...

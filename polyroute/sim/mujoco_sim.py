@@ -1,0 +1,504 @@
+"""MuJoCo cable simulator: a chain of capsules on the board among convex fixture pieces.
+
+The model (one MJCF string per cable length, compiled once and kept):
+
+- the board top is a plane at ``z = 0`` of the board frame (the table around the board is at the
+  same height, so a cable end "outside" lies beside the board);
+- every convex fixture piece of the decomposition is a mesh geom (MuJoCo collides convex hulls);
+- the cable is a nested chain of ``segments`` capsule bodies, the first with a free joint, the
+  others joined by ball joints with a bending spring and damping; the cable does not collide
+  with itself (a crossing does not change its encoding);
+- the gripper is a mocap body with one inactive weld to every segment; a pick activates the
+  weld of the segment nearest the pick point, with that segment's current pose as the grasp.
+
+The gripper trajectory of a pick and place: lift to the clearance height (the tallest fixture
+near the straight path plus ``clearance_m``), transfer while turning the segment toward the
+place tangent, lower to the place point, release, settle. A place point under a fixture (a
+tunnel) is reached by lowering beside the fixture, on the side facing the pick, and sliding in
+horizontally along the place tangent: the cable is led through the opening, never through the
+fixture's geometry.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from polyroute.backends import import_mujoco
+from polyroute.decomposition.base import ConvexCell
+from polyroute.scene import WorkCell
+from polyroute.sim.base import CableParams, SimOptions, SimResult, SimulationError
+from polyroute.transforms import inverse, transform_points
+
+#: Steps between two rest checks while settling.
+_REST_CHECK_STEPS = 10
+#: How far a tunnel entry may lie from the place point before the slide gives up [m].
+_MAX_ENTRY_M = 0.12
+
+
+@dataclass(frozen=True)
+class _Footprint:
+    """A fixture piece seen from above, in the board frame."""
+
+    equations: np.ndarray  # (H, 3) a x + b y + c <= 0 inside
+    z_min_m: float
+    z_max_m: float
+
+    def distance_bound(self, xy: np.ndarray) -> np.ndarray:
+        """Largest half-plane value per (N, 2) point: <= 0 inside the footprint."""
+        return (np.atleast_2d(xy) @ self.equations[:, :2].T + self.equations[:, 2]).max(axis=1)
+
+
+class MujocoCableSimulator:
+    """A :class:`~polyroute.sim.base.CableSimulator` on MuJoCo.
+
+    Args:
+        scene: the work cell (board pose, cable radius).
+        fixture_pieces: convex fixture pieces ``(name, cell)`` in the world frame, e.g.
+            ``decomposition.fixture_pieces`` or ``graph.fixture_pieces``.
+        cable: cable model (``radius_m=None``: the scene's ``cable_radius_m``).
+        options: integration, gripper and settling options.
+    """
+
+    def __init__(
+        self,
+        scene: WorkCell,
+        fixture_pieces: Sequence[tuple[str, ConvexCell]],
+        *,
+        cable: CableParams | None = None,
+        options: SimOptions | None = None,
+    ) -> None:
+        self._mj = import_mujoco()
+        cable = cable or CableParams()
+        if cable.radius_m is None:
+            cable = replace(cable, radius_m=float(scene.cable_radius_m))
+        if cable.segments < 2:
+            raise SimulationError(f"a cable needs at least 2 segments, got {cable.segments}")
+        if not cable.radius_m or cable.radius_m <= 0:
+            raise SimulationError(f"cable radius must be positive, got {cable.radius_m}")
+        self._cable = cable
+        self.options = options or SimOptions()
+        self.T_world_board = np.array(scene.T_world_board, dtype=float)
+        self._T_board_world = inverse(self.T_world_board)
+        self._pieces = tuple(fixture_pieces)
+        self._footprints = tuple(self._footprint(piece) for _, piece in self._pieces)
+        self._models: dict[float, object] = {}
+        self._model = None
+        self._data = None
+        self._length_m = 0.0
+        self._body_ids = np.zeros(0, dtype=int)
+
+    # -- the protocol -------------------------------------------------------------------------
+
+    @property
+    def cable(self) -> CableParams:
+        """The cable model in use (radius resolved)."""
+        return self._cable
+
+    @property
+    def length_m(self) -> float:
+        """Rest length of the current cable [m] (0 before the first reset)."""
+        return self._length_m
+
+    @property
+    def segment_length_m(self) -> float:
+        """Length of one capsule [m]."""
+        return self._length_m / self._cable.segments
+
+    def reset(self, points_m: np.ndarray, *, settle: bool = True) -> SimResult:
+        """Lay a cable of the polyline's length along ``points_m`` (world [m]), then settle.
+
+        Raises:
+            SimulationError: the points are not a finite (N, 3) polyline of positive length.
+        """
+        start = time.perf_counter()
+        points = np.asarray(points_m, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+            raise SimulationError(f"cable points must have shape (N >= 2, 3), got {points.shape}")
+        if not np.isfinite(points).all():
+            raise SimulationError("cable points must be finite numbers [m]")
+        steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+        length = float(steps.sum())
+        if length <= 10 * self._cable.radius_m:
+            raise SimulationError(
+                f"a {length:.4f} m cable is too short for a {self._cable.radius_m} m radius"
+            )
+        n = self._cable.segments
+        arc = np.concatenate([[0.0], np.cumsum(steps)])
+        keep = np.concatenate([[True], steps > 0])
+        s = np.linspace(0.0, length, n + 1)
+        chain = np.column_stack([np.interp(s, arc[keep], points[keep][:, k]) for k in range(3)])
+        self._use_model(length)
+        mj, model, data = self._mj, self._model, self._data
+        mj.mj_resetData(model, data)
+        directions = np.diff(chain, axis=0)
+        norms = np.linalg.norm(directions, axis=1)
+        directions = np.where(norms[:, None] > 1e-12, directions, np.array([1.0, 0.0, 0.0]))
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        frames = _parallel_frames(directions)
+        seg = self.segment_length_m
+        data.qpos[:3] = chain[0] + frames[0][:, 0] * seg / 2
+        data.qpos[3:7] = _quat(mj, frames[0])
+        for k in range(1, n):
+            data.qpos[7 + 4 * (k - 1) : 11 + 4 * (k - 1)] = _quat(mj, frames[k - 1].T @ frames[k])
+        mj.mj_forward(model, data)
+        result = self.settle() if settle else self._result(start, 0.0)
+        return replace(result, wall_time_s=time.perf_counter() - start)
+
+    def pick_and_place(
+        self,
+        pick_m: np.ndarray,
+        place_m: np.ndarray,
+        *,
+        place_tangent: np.ndarray | None = None,
+    ) -> SimResult:
+        """Grasp the segment nearest ``pick_m``, carry it to ``place_m``, release, settle.
+
+        Raises:
+            SimulationError: no cable yet, malformed points, or the simulation became unstable.
+        """
+        self._require_cable()
+        start = time.perf_counter()
+        pick = _point(pick_m, "pick_m")
+        place = _point(place_m, "place_m")
+        model, data = self._model, self._data
+        t0 = float(data.time)
+        k, offset, pick_error = self._nearest_segment(pick)
+        body = int(self._body_ids[k])
+        quat0 = np.array(data.xquat[body])
+        axis = np.array(data.xmat[body]).reshape(3, 3)[:, 0]
+        grasp = np.array(data.xpos[body]) + offset * axis
+        data.mocap_pos[0] = grasp
+        data.mocap_quat[0] = quat0
+        model.eq_data[k, 0:3] = (offset, 0.0, 0.0)  # the grasped point in the segment frame
+        data.eq_active[k] = 1
+        tangent = None if place_tangent is None else np.asarray(place_tangent, float).reshape(3)
+        waypoints, turn_leg = self._trajectory(grasp, place, pick, tangent)
+        yaw = self._yaw_change(body, place_tangent)
+        self._follow(waypoints, turn_leg, quat0, yaw)
+        self.settle(max_time_s=self.options.hold_max_s)  # held still until the cable rests
+        axis = np.array(data.xmat[body]).reshape(3, 3)[:, 0]
+        held = np.array(data.xpos[body]) + offset * axis
+        place_error = float(np.linalg.norm(held - waypoints[-1]))
+        data.eq_active[k] = 0
+        settled = self.settle()
+        self._check_stable()
+        return SimResult(
+            sim_time_s=float(data.time) - t0,
+            wall_time_s=time.perf_counter() - start,
+            at_rest=settled.at_rest,
+            max_speed_m_s=settled.max_speed_m_s,
+            picked_segment=k,
+            pick_error_m=pick_error,
+            place_error_m=place_error,
+        )
+
+    def settle(self, *, max_time_s: float | None = None) -> SimResult:
+        """Step until every segment is slower than ``rest_speed_m_s`` (at most ``max_time_s``)."""
+        self._require_cable()
+        start = time.perf_counter()
+        mj, model, data = self._mj, self._model, self._data
+        opts = self.options
+        limit = opts.settle_max_s if max_time_s is None else float(max_time_s)
+        t0 = float(data.time)
+        speed = np.inf
+        previous = np.array(data.xpos[self._body_ids])
+        while float(data.time) - t0 < limit:
+            for _ in range(_REST_CHECK_STEPS):
+                mj.mj_step(model, data)
+            current = np.array(data.xpos[self._body_ids])
+            dt = _REST_CHECK_STEPS * model.opt.timestep
+            speed = float(np.linalg.norm(current - previous, axis=1).max() / dt)
+            previous = current
+            if not np.isfinite(speed):
+                raise SimulationError("the cable simulation diverged (non-finite positions)")
+            if speed < opts.rest_speed_m_s and float(data.time) - t0 >= opts.settle_min_s:
+                break
+        return SimResult(
+            sim_time_s=float(data.time) - t0,
+            wall_time_s=time.perf_counter() - start,
+            at_rest=bool(speed < opts.rest_speed_m_s),
+            max_speed_m_s=speed,
+        )
+
+    def cable_points(self) -> np.ndarray:
+        """(segments + 1, 3) world points: the capsule end points along the cable [m]."""
+        self._require_cable()
+        data = self._data
+        centres = np.array(data.xpos[self._body_ids])
+        axes = np.array(data.xmat[self._body_ids]).reshape(-1, 3, 3)[:, :, 0]
+        half = self.segment_length_m / 2
+        return np.vstack([centres[:1] - half * axes[:1], centres + half * axes])
+
+    # -- model --------------------------------------------------------------------------------
+
+    @property
+    def model(self) -> object:
+        """The compiled ``mujoco.MjModel`` of the current cable (``None`` before a reset)."""
+        return self._model
+
+    @property
+    def data(self) -> object:
+        """The ``mujoco.MjData`` of the current cable (``None`` before a reset)."""
+        return self._data
+
+    def model_xml(self, length_m: float) -> str:
+        """The MJCF of a cable of ``length_m`` on this work cell."""
+        c, o = self._cable, self.options
+        n, seg, r = c.segments, length_m / c.segments, float(c.radius_m)
+        assets, geoms = [], []
+        for k, (name, piece) in enumerate(self._pieces):
+            vertices = " ".join(f"{v:.7g}" for v in piece.vertices_m.ravel())
+            assets.append(f'<mesh name="piece{k}" vertex="{vertices}"/>')
+            geoms.append(f'<geom name="{name}.{k}" type="mesh" mesh="piece{k}" class="fixture"/>')
+        pos, quat = _pos_quat(self._mj, self.T_world_board)
+        fr = f"{c.friction} 0.005 0.0001"
+        body = ""
+        for k in reversed(range(n)):
+            joint = (
+                "<freejoint/>"
+                if k == 0
+                else f'<joint type="ball" pos="{-seg / 2:.7g} 0 0" class="bend"/>'
+            )
+            at = "0 0 0" if k == 0 else f"{seg:.7g} 0 0"
+            body = (
+                f'<body name="seg{k}" pos="{at}">{joint}'
+                f'<geom type="capsule" fromto="{-seg / 2:.7g} 0 0 {seg / 2:.7g} 0 0" '
+                f'size="{r:.7g}" class="cable"/>{body}</body>'
+            )
+        welds = "".join(
+            f'<weld body1="gripper" body2="seg{k}" active="false" relpose="0 0 0 1 0 0 0" '
+            f'solref="{2 * o.timestep_s:.6g} 1" solimp="0.95 0.99 0.001" '
+            f'torquescale="{o.grasp_torquescale}"/>'
+            for k in range(n)
+        )
+        return f"""<mujoco model="polyroute-cable">
+  <option timestep="{o.timestep_s}" integrator="implicitfast" cone="elliptic"
+          iterations="{o.solver_iterations}" ls_iterations="{max(o.solver_iterations // 2, 1)}"
+          tolerance="1e-6"/>
+  <default>
+    <default class="fixture"><geom contype="2" conaffinity="1" friction="{fr}"/></default>
+    <default class="cable">
+      <geom contype="1" conaffinity="0" density="{c.density_kg_m3}" friction="{fr}"/>
+    </default>
+    <default class="bend">
+      <joint stiffness="{c.bend_stiffness_nm2 / seg:.6g}" damping="{c.damping_nms_rad}"/>
+    </default>
+  </default>
+  <asset>{"".join(assets)}</asset>
+  <worldbody>
+    <body name="board" pos="{pos}" quat="{quat}">
+      <geom name="board" type="plane" size="2 2 0.1" class="fixture"/>
+    </body>
+    {"".join(geoms)}
+    <body name="gripper" mocap="true"/>
+    {body}
+  </worldbody>
+  <equality>{welds}</equality>
+</mujoco>"""
+
+    def _use_model(self, length_m: float) -> None:
+        key = round(length_m, 6)
+        if key not in self._models:
+            if len(self._models) >= 8:
+                self._models.pop(next(iter(self._models)))
+            try:
+                self._models[key] = self._mj.MjModel.from_xml_string(self.model_xml(key))
+            except ValueError as exc:
+                raise SimulationError(f"MuJoCo rejected the cable model: {exc}") from exc
+        if self._model is not self._models[key]:
+            self._model = self._models[key]
+            self._data = self._mj.MjData(self._model)
+            self._body_ids = np.array(
+                [self._model.body(f"seg{k}").id for k in range(self._cable.segments)]
+            )
+        self._length_m = key
+
+    # -- gripper ------------------------------------------------------------------------------
+
+    def _nearest_segment(self, pick: np.ndarray) -> tuple[int, float, float]:
+        """Segment nearest ``pick``, the grasp offset from its centre along its axis, distance."""
+        pts = self.cable_points()
+        a, b = pts[:-1], pts[1:]
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", pick - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+        dist = np.linalg.norm(a + t[:, None] * ab - pick, axis=1)
+        k = int(np.argmin(dist))
+        return k, float((t[k] - 0.5) * self.segment_length_m), float(dist[k])
+
+    def _footprint(self, piece: ConvexCell) -> _Footprint:
+        board = transform_points(self._T_board_world, piece.vertices_m)
+        hull = ConvexHull(board[:, :2])
+        return _Footprint(hull.equations, float(board[:, 2].min()), float(board[:, 2].max()))
+
+    def _covered(self, xy: np.ndarray, z_m: float, margin_m: float) -> bool:
+        """A fixture piece lies above height ``z_m`` within ``margin_m`` of ``xy``."""
+        return any(
+            f.z_max_m > z_m and f.distance_bound(xy)[0] <= margin_m for f in self._footprints
+        )
+
+    def _clear_height(self, a_xy: np.ndarray, b_xy: np.ndarray) -> float:
+        """Top of the tallest fixture near the straight path from a to b (board frame) [m]."""
+        count = max(int(np.linalg.norm(b_xy - a_xy) / 0.005), 1) + 1
+        path = np.linspace(a_xy, b_xy, count)
+        margin = 2 * float(self._cable.radius_m) + 0.01
+        tops = [f.z_max_m for f in self._footprints if f.distance_bound(path).min() <= margin]
+        return max(tops, default=0.0)
+
+    def _trajectory(
+        self,
+        grasp_world: np.ndarray,
+        place_world: np.ndarray,
+        pick_world: np.ndarray,
+        tangent_world: np.ndarray | None,
+    ) -> tuple[np.ndarray, int]:
+        """World waypoints from the grasp to the release, and the index of the transfer leg."""
+        o, r = self.options, float(self._cable.radius_m)
+        T = self._T_board_world
+        grasp, place, pick = (
+            transform_points(T, p[None])[0] for p in (grasp_world, place_world, pick_world)
+        )
+        place[2] = max(place[2], r) + o.place_lift_m
+        tangent = None if tangent_world is None else T[:3, :3] @ tangent_world
+        covered = self._covered(place[:2], place[2], r)
+        entry = self._tunnel_entry(place, pick, tangent) if covered else None
+        target = place if entry is None else entry
+        z = max(
+            grasp[2] + o.min_lift_m,
+            self._clear_height(grasp[:2], target[:2]) + o.clearance_m + r,
+        )
+        points = [grasp, [grasp[0], grasp[1], z], [target[0], target[1], z]]
+        if entry is not None:
+            points += [entry, place]
+        else:
+            points.append(place)
+        return transform_points(self.T_world_board, np.array(points, dtype=float)), 1
+
+    def _tunnel_entry(
+        self, place: np.ndarray, pick: np.ndarray, tangent: np.ndarray | None
+    ) -> np.ndarray:
+        """Where to lower the cable beside the fixture over ``place`` before sliding in.
+
+        Along the place tangent first (the side facing the pick), then along directions turned
+        away from it, the first point clear of every fixture footprint (plus 1 cm).
+        """
+        r = float(self._cable.radius_m)
+        towards = pick[:2] - place[:2]
+        if tangent is not None and np.linalg.norm(tangent[:2]) > 1e-6:
+            axis = tangent[:2] / np.linalg.norm(tangent[:2])
+            direction = axis if np.dot(axis, towards) >= 0 else -axis
+        else:
+            norm = float(np.linalg.norm(towards))
+            direction = towards / norm if norm > 1e-9 else np.array([1.0, 0.0])
+        for angle in np.radians([0, 180, 30, -30, 150, -150, 60, -60, 120, -120, 90, -90]):
+            c, s = np.cos(angle), np.sin(angle)
+            u = np.array([c * direction[0] - s * direction[1], s * direction[0] + c * direction[1]])
+            for d in np.arange(0.004, _MAX_ENTRY_M, 0.002):
+                xy = place[:2] + d * u
+                if not any(f.distance_bound(xy)[0] <= r + 0.002 for f in self._footprints):
+                    return np.array([*(xy + 0.01 * u), place[2]])
+        raise SimulationError(
+            f"no way found to slide the cable under the fixture above {np.round(place, 4)} m "
+            f"(board frame): nothing is free within {_MAX_ENTRY_M} m"
+        )
+
+    def _yaw_change(self, body: int, place_tangent: np.ndarray | None) -> float:
+        if place_tangent is None:
+            return 0.0
+        R_board = self._T_board_world[:3, :3]
+        axis = R_board @ np.array(self._data.xmat[body]).reshape(3, 3)[:, 0]
+        tangent = R_board @ np.asarray(place_tangent, dtype=float).reshape(3)
+        if np.linalg.norm(axis[:2]) < 1e-6 or np.linalg.norm(tangent[:2]) < 1e-6:
+            return 0.0
+        change = np.arctan2(tangent[1], tangent[0]) - np.arctan2(axis[1], axis[0])
+        return float((change + np.pi) % (2 * np.pi) - np.pi)
+
+    def _follow(self, waypoints: np.ndarray, turn_leg: int, quat0: np.ndarray, yaw: float) -> None:
+        """Move the mocap gripper along ``waypoints`` at the gripper speed."""
+        mj, model, data = self._mj, self._model, self._data
+        dt, speed = model.opt.timestep, self.options.gripper_speed_m_s
+        z_world = self.T_world_board[:3, 2]
+        legs = np.linalg.norm(np.diff(waypoints, axis=0), axis=1)
+        done_yaw = 0.0
+        for leg, length in enumerate(legs):
+            steps = max(int(np.ceil(length / (speed * dt))), 1)
+            for step in range(1, steps + 1):
+                f = step / steps
+                data.mocap_pos[0] = waypoints[leg] + f * (waypoints[leg + 1] - waypoints[leg])
+                angle = done_yaw + (f * yaw if leg == turn_leg else 0.0)
+                data.mocap_quat[0] = _yaw_quat(mj, z_world, angle, quat0)
+                mj.mj_step(model, data)
+            if leg == turn_leg:
+                done_yaw = yaw
+            for _ in range(int(round(self.options.dwell_s / dt))):
+                mj.mj_step(model, data)
+        self._check_stable()
+
+    # -- checks -------------------------------------------------------------------------------
+
+    def _require_cable(self) -> None:
+        if self._data is None:
+            raise SimulationError("no cable in the simulator yet: call reset(points) first")
+
+    def _check_stable(self) -> None:
+        data = self._data
+        bad = int(data.warning[self._mj.mjtWarning.mjWARN_BADQACC].number)
+        if bad or not np.isfinite(data.qpos).all():
+            raise SimulationError(
+                "the cable simulation became unstable (MuJoCo reported bad accelerations at "
+                f"t = {float(data.time):.3f} s); try a smaller timestep_s"
+            )
+
+    def _result(self, start: float, sim_time_s: float) -> SimResult:
+        return SimResult(sim_time_s, time.perf_counter() - start, False, float("nan"))
+
+
+def _point(value: object, name: str) -> np.ndarray:
+    point = np.asarray(value, dtype=float).reshape(-1)
+    if point.shape != (3,) or not np.isfinite(point).all():
+        raise SimulationError(f"{name} must be a finite (3,) point [m], got {value!r}")
+    return point
+
+
+def _parallel_frames(directions: np.ndarray) -> list[np.ndarray]:
+    """Rotation matrices whose x axis follows ``directions``, with no twist between them."""
+    frames = [_rotation_between(np.array([1.0, 0.0, 0.0]), directions[0])]
+    for a, b in zip(directions, directions[1:], strict=False):
+        frames.append(_rotation_between(a, b) @ frames[-1])
+    return frames
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector ``a`` to unit vector ``b``."""
+    v = np.cross(a, b)
+    c = float(np.dot(a, b))
+    if c < -1 + 1e-9:
+        helper = np.array([0.0, 0.0, 1.0]) if abs(a[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        axis = np.cross(a, helper)
+        axis /= np.linalg.norm(axis)
+        return 2 * np.outer(axis, axis) - np.eye(3)
+    vx = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + vx + vx @ vx / (1 + c)
+
+
+def _quat(mj: object, R: np.ndarray) -> np.ndarray:
+    q = np.zeros(4)
+    mj.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).ravel())
+    return q
+
+
+def _pos_quat(mj: object, T: np.ndarray) -> tuple[str, str]:
+    q = _quat(mj, T[:3, :3])
+    return " ".join(f"{v:.9g}" for v in T[:3, 3]), " ".join(f"{v:.9g}" for v in q)
+
+
+def _yaw_quat(mj: object, axis: np.ndarray, angle: float, quat0: np.ndarray) -> np.ndarray:
+    turn = np.zeros(4)
+    mj.mju_axisAngle2Quat(turn, np.asarray(axis, dtype=float), float(angle))
+    out = np.zeros(4)
+    mj.mju_mulQuat(out, turn, quat0)
+    return out

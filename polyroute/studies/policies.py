@@ -1,0 +1,268 @@
+"""Routing policies of the closed loop: which pick-and-place steps to do next.
+
+- ``modified``: the paper's modified edit distance (:func:`polyroute.plan_route`: the outside
+  rule, tunnel costs ``1 + 2 min(k, L - 1 - k)`` with ``tunnel_costs="paper"``, none with
+  ``"unit"``), its first non-keep action mapped to pick-and-place steps by
+  :func:`polyroute.manipulation_plan`.
+- ``plain``: the plain Levenshtein distance (unit costs, no outside rule: any two ``-1`` match),
+  implemented here with its backtrace; its first action is mapped the same way.
+- ``naive``: the paper's naive plan: undo everything (drag each part of the cable that is on the
+  board off it), then lay the goal element by element from one end.
+
+The manipulation stage expands every action on a tunnel element into its elementary steps (free
+the nearer end, the tunnel move, lay the end back) whatever the policy's costs: the physics
+needs them. One decision is one edit action and its elementary steps.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from polyroute.encoding import Configuration
+from polyroute.errors import PolyrouteError
+from polyroute.graph import SpatialGraph
+from polyroute.manipulation import manipulation_plan
+from polyroute.routing import EditAction, EditPlan, edit_distance, plan_route
+from polyroute.sequences import OUTSIDE
+
+PolicyName = Literal["modified", "plain", "naive"]
+POLICIES: tuple[str, ...] = ("modified", "plain", "naive")
+TunnelCosts = Literal["paper", "unit"]
+TUNNEL_COSTS: tuple[str, ...] = ("paper", "unit")
+
+
+class PolicyError(PolyrouteError):
+    """A policy name or option is unknown."""
+
+
+@dataclass(frozen=True, eq=False)
+class Step:
+    """One elementary pick and place.
+
+    Attributes:
+        phase: ``move``, ``free_end``, ``tunnel_move``, ``restore`` (from the manipulation
+            stage) or ``undo`` / ``lay`` (naive).
+        kind: the edit operation (``replace``, ``remove``, ``insert``) or the naive phase.
+        pick_m: (3,) world pick point on the current cable [m].
+        place_m: (3,) world place point [m].
+        place_tangent: (3,) direction to lay the cable along there, or ``None``.
+        tunnel: the step acts on a tunnel element.
+    """
+
+    phase: str
+    kind: str
+    pick_m: np.ndarray
+    place_m: np.ndarray
+    place_tangent: np.ndarray | None
+    tunnel: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class Decision:
+    """What a policy decided for one iteration.
+
+    Attributes:
+        steps: the elementary steps of the chosen action, in order.
+        policy_cost: the policy's own distance to the goal (its plan's cost).
+        route_time_s: time of the routing (edit distance and backtrace) alone [s].
+        plan_time_s: routing plus mapping to pick and place points [s].
+        action: the edit action chosen (``None`` for naive steps).
+    """
+
+    steps: tuple[Step, ...]
+    policy_cost: int
+    route_time_s: float
+    plan_time_s: float
+    action: EditAction | None = None
+
+
+@dataclass
+class PolicyState:
+    """Per-trial memory of a stateful policy (naive)."""
+
+    phase: str = "undo"
+    next_goal: int = 0
+    rounds: int = 0
+    extra: dict[str, object] = field(default_factory=dict)
+
+
+def matches(current: Configuration, goal: Configuration) -> bool:
+    """The cable matches the goal: modified edit distance 0 (outside rule, either direction)."""
+    return edit_distance(current.vertices, goal.vertices) == 0
+
+
+def decide(
+    policy: str,
+    current: Configuration,
+    goal: Configuration,
+    graph: SpatialGraph,
+    *,
+    state: PolicyState,
+    tunnel_costs: str = "paper",
+) -> Decision:
+    """The next steps of ``policy`` from ``current`` toward ``goal``.
+
+    Raises:
+        PolicyError: unknown policy or tunnel cost model.
+    """
+    if tunnel_costs not in TUNNEL_COSTS:
+        raise PolicyError(
+            f"unknown tunnel cost model {tunnel_costs!r}; valid: {', '.join(TUNNEL_COSTS)}"
+        )
+    if policy == "modified":
+        start = time.perf_counter()
+        plan = plan_route(
+            current.vertices, goal.vertices, graph=graph if tunnel_costs == "paper" else None
+        )
+        return _first_action(plan, current, goal, graph, start)
+    if policy == "plain":
+        start = time.perf_counter()
+        plan = plain_levenshtein_plan(current.vertices, goal.vertices)
+        return _first_action(plan, current, goal, graph, start)
+    if policy == "naive":
+        return _naive(current, goal, graph, state)
+    raise PolicyError(f"unknown policy {policy!r}; valid policies: {', '.join(POLICIES)}")
+
+
+def _first_action(
+    plan: EditPlan, current: Configuration, goal: Configuration, graph: SpatialGraph, start: float
+) -> Decision:
+    routed = time.perf_counter()
+    manip = manipulation_plan(plan, graph, current_points=current, goal_points=goal, max_actions=1)
+    done = time.perf_counter()
+    index = next((k for k, a in enumerate(plan.actions) if a.op != "keep"), None)
+    action = None if index is None else plan.actions[index]
+    steps = tuple(
+        Step(
+            phase=s.phase,
+            kind=s.kind,
+            pick_m=np.array(s.pick.position_m, dtype=float),
+            place_m=np.array(s.place.position_m, dtype=float),
+            place_tangent=None if s.place.tangent is None else np.array(s.place.tangent),
+            tunnel=s.phase != "move",
+        )
+        for s in manip.steps
+    )
+    if index is not None and len(steps) == 1 and index in (0, len(plan.actions) - 1):
+        steps = (_end_step(steps[0], plan, current, goal, head=index == 0),)
+    done = time.perf_counter()
+    return Decision(steps, int(plan.cost), routed - start, done - start, action)
+
+
+def _end_step(
+    step: Step, plan: EditPlan, current: Configuration, goal: Configuration, *, head: bool
+) -> Step:
+    """An action on an end of the alignment moves the cable's end onto the goal's end.
+
+    The manipulation stage picks at the middle of the element's span; for the first or last
+    element that leaves the tip where it was, so the tip is picked and laid on the goal's tip
+    (in the orientation the plan matched), heading along the goal.
+    """
+    pick = current.samples_m[0 if head else -1]
+    goal_first = plan.reversed != head  # which goal sample is the plan's head or tail
+    k = 0 if goal_first else len(goal.samples_m) - 1
+    tangent = goal.tangent_at(k) * (-1.0 if plan.reversed else 1.0)
+    return Step(step.phase, step.kind, np.array(pick), np.array(goal.samples_m[k]), tangent)
+
+
+# -- plain Levenshtein -----------------------------------------------------------------------
+
+
+def plain_levenshtein_plan(current: tuple[int, ...], goal: tuple[int, ...]) -> EditPlan:
+    """Unit-cost Levenshtein alignment with backtrace; equal vertices match (no outside rule).
+
+    The cheaper of the goal and the reversed goal (the goal as given on a tie).
+    """
+    forward = _levenshtein(current, goal)
+    backward = _levenshtein(current, goal[::-1])
+    rev = backward[0] < forward[0]
+    cost, actions = backward if rev else forward
+    used = goal[::-1] if rev else goal
+    return EditPlan(cost, rev, tuple(current), tuple(used), tuple(actions), False, frozenset())
+
+
+def _levenshtein(a: tuple[int, ...], b: tuple[int, ...]) -> tuple[int, list[EditAction]]:
+    n, m = len(a), len(b)
+    d = np.zeros((n + 1, m + 1), dtype=np.int64)
+    d[:, 0] = np.arange(n + 1)
+    d[0, :] = np.arange(m + 1)
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            sub = d[i - 1, j - 1] + (a[i - 1] != b[j - 1])
+            d[i, j] = min(sub, d[i - 1, j] + 1, d[i, j - 1] + 1)
+    actions: list[EditAction] = []
+    i, j = n, m
+    while i > 0 or j > 0:
+        if i > 0 and j > 0 and d[i, j] == d[i - 1, j - 1] + (a[i - 1] != b[j - 1]):
+            same = a[i - 1] == b[j - 1]
+            op = "keep" if same else "replace"
+            actions.append(EditAction(op, i - 1, j - 1, a[i - 1], b[j - 1], 0 if same else 1))
+            i, j = i - 1, j - 1
+        elif i > 0 and d[i, j] == d[i - 1, j] + 1:
+            actions.append(EditAction("remove", i - 1, None, a[i - 1], None, 1))
+            i -= 1
+        else:
+            actions.append(EditAction("insert", None, j - 1, None, b[j - 1], 1))
+            j -= 1
+    return int(d[n, m]), actions[::-1]
+
+
+# -- naive -----------------------------------------------------------------------------------
+
+
+def naive_cost(current: Configuration, goal: Configuration, graph: SpatialGraph) -> int:
+    """Cost of the naive plan: remove every current element, insert every goal element."""
+    plan = plan_route(current.vertices, (), graph=graph)
+    back = plan_route((), goal.vertices, graph=graph)
+    return int(plan.cost + back.cost)
+
+
+def _naive(
+    current: Configuration, goal: Configuration, graph: SpatialGraph, state: PolicyState
+) -> Decision:
+    start = time.perf_counter()
+    cost = naive_cost(current, goal, graph)
+    routed = time.perf_counter()
+    on_board = np.flatnonzero(current.sample_vertices != OUTSIDE)
+    if state.phase == "undo" and len(on_board) == 0:
+        state.phase, state.next_goal = "lay", 0
+    if state.phase == "lay" and state.next_goal >= len(goal.vertices):
+        state.phase, state.rounds = "undo", state.rounds + 1
+        if len(on_board) == 0:
+            state.phase, state.next_goal = "lay", 0
+    if state.phase == "undo":
+        step = _undo_step(current, graph, on_board)
+    else:
+        step = _lay_step(current, goal, graph, state.next_goal)
+        state.next_goal += 1
+    return Decision((step,), cost, routed - start, time.perf_counter() - start)
+
+
+def _undo_step(current: Configuration, graph: SpatialGraph, on_board: np.ndarray) -> Step:
+    """Pick the middle of the on-board part that is graspable, drag it off the nearest side."""
+    graspable = graph.graspable_mask[current.sample_vertices + 1]
+    candidates = on_board[graspable[on_board]]
+    pool = candidates if len(candidates) else on_board
+    sample = int(pool[len(pool) // 2])
+    pick = current.samples_m[sample]
+    place = graph.outside_point(pick)
+    away = place - pick
+    # a little further out than the outside point, so the whole grasped segment leaves the board
+    place = place + 0.02 * away / max(float(np.linalg.norm(away)), 1e-9)
+    return Step("undo", "remove", pick, place, None)
+
+
+def _lay_step(current: Configuration, goal: Configuration, graph: SpatialGraph, j: int) -> Step:
+    """Pick the cable at goal element ``j``'s arc-length fraction, place it on the goal."""
+    a, b = goal.spans[j]
+    k_goal = (a + b - 1) // 2
+    fraction = goal.arc_length_m[k_goal] / max(goal.length_m, 1e-12)
+    target = fraction * current.length_m
+    sample = int(np.argmin(np.abs(current.arc_length_m - target)))
+    tangent = goal.tangent_at(k_goal)
+    tunnel = graph.is_tunnel(goal.vertices[j])
+    return Step("lay", "insert", current.samples_m[sample], goal.samples_m[k_goal], tangent, tunnel)
