@@ -206,13 +206,24 @@ def _piece_planes(graph: SpatialGraph) -> np.ndarray:
 
 
 def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray:
-    """Lower bound of each point's distance to the nearest fixture piece [m] (inf if none)."""
+    """Lower bound of each point's distance to the fixtures a gripper could touch there [m].
+
+    Pieces whose top lies below the point (the platform or deck a cable rests on) are not
+    counted: fingers closing around a cable lying on them do not reach down into them. ``inf``
+    where no piece counts.
+    """
     planes = _piece_planes(graph)
     points = np.asarray(points_m, dtype=float).reshape(-1, 3)
     if not len(planes) or not len(points):
         return np.full(len(points), np.inf)
-    values = np.einsum("phk,nk->nph", planes[:, :, :3], points) + planes[:, :, 3]
-    return values.max(axis=2).min(axis=1)
+    if "piece_tops" not in graph.derived:
+        graph.derived["piece_tops"] = np.array(
+            [p.vertices_m[:, 2].max() for _, p in graph.fixture_pieces]
+        )
+    tops = graph.derived["piece_tops"]
+    values = (np.einsum("phk,nk->nph", planes[:, :, :3], points) + planes[:, :, 3]).max(axis=2)
+    beside = tops[None, :] > points[:, 2:3] - 1e-4
+    return np.where(beside, values, np.inf).min(axis=1)
 
 
 class _LazyClearance:
