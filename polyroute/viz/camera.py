@@ -42,7 +42,7 @@ class CameraOptions:
 
     azimuth_deg: float = 40.0
     elevation_deg: float = 45.0
-    distance_scale: float = 1.3
+    distance_scale: float = 1.45
     distance_scale_robot: float = 1.9
 
 

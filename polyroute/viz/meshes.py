@@ -53,6 +53,15 @@ def tube(points_m: np.ndarray, radius_m: float, *, sides: int = 12) -> Mesh:
     angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
     ring = np.cos(angles)[None, :, None] * normals[:, None, :]
     ring = ring + np.sin(angles)[None, :, None] * binormals[:, None, :]
+    # mitre the joints: stretch each ring along its bend direction by 1 / cos(half bend angle),
+    # capped at 2, so the tube keeps its radius round corners instead of pinching
+    bend = np.zeros_like(pts)
+    bend[1:-1] = seg[1:] - seg[:-1]
+    bend_norm = np.linalg.norm(bend, axis=1, keepdims=True)
+    bend = np.where(bend_norm > 1e-9, bend / np.maximum(bend_norm, 1e-12), 0.0)
+    stretch = 1.0 / np.clip(np.einsum("ij,ij->i", np.vstack([seg[:1], seg]), tangents), 0.5, 1.0)
+    along = np.einsum("kaj,kj->ka", ring, bend)[..., None] * bend[:, None, :]
+    ring = ring + (stretch[:, None, None] - 1.0) * along
     vertices = (pts[:, None, :] + radius_m * ring).reshape(-1, 3)
     i = np.arange(len(pts) - 1)[:, None]
     j = np.arange(sides)[None, :]

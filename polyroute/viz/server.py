@@ -71,7 +71,8 @@ class LocalServer:
                     {"path": str(viewer_root), "default_filename": "index.html"},
                 ),
                 (r"/", _Socket),
-            ]
+            ],
+            log_function=lambda handler: None,  # tornado would log every request on stderr
         )
         self._loop: asyncio.AbstractEventLoop | None = None
         ready = threading.Event()

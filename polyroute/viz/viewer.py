@@ -22,6 +22,7 @@ import json
 import os
 import tempfile
 import uuid
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
@@ -83,7 +84,9 @@ class SceneViewer:
             raise ViewerError(f"the scene root must be one non-empty path element, got {root!r}")
         if serve and zmq_url is not None:
             raise ViewerError("pass either serve=True or zmq_url, not both")
-        self._mc = import_meshcat()
+        with warnings.catch_warnings():  # meshcat's server module imports a deprecated zmq API
+            warnings.simplefilter("ignore", DeprecationWarning)
+            self._mc = import_meshcat()
         import umsgpack  # meshcat's msgpack dependency
 
         self._pack = umsgpack.packb
