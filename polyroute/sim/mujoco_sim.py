@@ -14,9 +14,9 @@ The model (one MJCF string per cable length, compiled once and kept):
 The gripper trajectory of a pick and place: lift to the clearance height (the tallest fixture
 near the straight path plus ``clearance_m``), transfer while turning the segment toward the
 place tangent, lower to the place point, release, settle. A place point under a fixture (a
-tunnel) is reached by lowering beside the fixture, on the side facing the pick, and sliding in
-horizontally along the place tangent: the cable is led through the opening, never through the
-fixture's geometry.
+tunnel) is reached by lowering beside the fixture, on the side facing the pick, and sliding
+horizontally along the place tangent through the opening and out of its far side, where the
+cable is released: the cable is led through the tunnel, never through the fixture's geometry.
 """
 
 from __future__ import annotations
@@ -365,7 +365,7 @@ class MujocoCableSimulator:
         place[2] = max(place[2], r) + o.place_lift_m
         tangent = None if tangent_world is None else T[:3, :3] @ tangent_world
         covered = self._covered(place[:2], place[2], r)
-        entry = self._tunnel_entry(place, pick, tangent) if covered else None
+        entry, exit_ = self._tunnel_passage(place, pick, tangent) if covered else (None, None)
         target = place if entry is None else entry
         z = max(
             grasp[2] + o.min_lift_m,
@@ -373,20 +373,21 @@ class MujocoCableSimulator:
         )
         points = [grasp, [grasp[0], grasp[1], z], [target[0], target[1], z]]
         if entry is not None:
-            points += [entry, place]
+            points += [entry, place] + ([] if exit_ is None else [exit_])
         else:
             points.append(place)
         return transform_points(self.T_world_board, np.array(points, dtype=float)), 1
 
-    def _tunnel_entry(
+    def _tunnel_passage(
         self, place: np.ndarray, pick: np.ndarray, tangent: np.ndarray | None
-    ) -> np.ndarray:
-        """Where to lower the cable beside the fixture over ``place`` before sliding in.
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Entry and exit points of the way under the fixture over ``place`` (board frame).
 
-        Along the place tangent first (the side facing the pick), then along directions turned
-        away from it, the first point clear of every fixture footprint (plus 1 cm).
+        The way runs along the place tangent (else toward the pick), entered from the side
+        facing the pick; when the tangent's line is blocked, directions turned away from it are
+        tried. Entry and exit are the first points clear of every fixture footprint (plus 1 cm)
+        on each side; the exit is ``None`` when the far side is closed.
         """
-        r = float(self._cable.radius_m)
         towards = pick[:2] - place[:2]
         if tangent is not None and np.linalg.norm(tangent[:2]) > 1e-6:
             axis = tangent[:2] / np.linalg.norm(tangent[:2])
@@ -397,14 +398,22 @@ class MujocoCableSimulator:
         for angle in np.radians([0, 180, 30, -30, 150, -150, 60, -60, 120, -120, 90, -90]):
             c, s = np.cos(angle), np.sin(angle)
             u = np.array([c * direction[0] - s * direction[1], s * direction[0] + c * direction[1]])
-            for d in np.arange(0.004, _MAX_ENTRY_M, 0.002):
-                xy = place[:2] + d * u
-                if not any(f.distance_bound(xy)[0] <= r + 0.002 for f in self._footprints):
-                    return np.array([*(xy + 0.01 * u), place[2]])
+            entry = self._clear_along(place, u)
+            if entry is not None:
+                return entry, self._clear_along(place, -u)
         raise SimulationError(
             f"no way found to slide the cable under the fixture above {np.round(place, 4)} m "
             f"(board frame): nothing is free within {_MAX_ENTRY_M} m"
         )
+
+    def _clear_along(self, place: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        """First point from ``place`` along ``u`` clear of every footprint, plus 1 cm."""
+        r = float(self._cable.radius_m)
+        for d in np.arange(0.004, _MAX_ENTRY_M, 0.002):
+            xy = place[:2] + d * u
+            if not any(f.distance_bound(xy)[0] <= r + 0.002 for f in self._footprints):
+                return np.array([*(xy + 0.01 * u), place[2]])
+        return None
 
     def _yaw_change(self, body: int, place_tangent: np.ndarray | None) -> float:
         if place_tangent is None:

@@ -51,6 +51,8 @@ class Step:
         place_m: (3,) world place point [m].
         place_tangent: (3,) direction to lay the cable along there, or ``None``.
         tunnel: the step acts on a tunnel element.
+        pick_end: ``"head"`` or ``"tail"`` to grasp that end of the cable as it lies when the
+            step starts (``pick_m`` is then only where it was when planned), else ``None``.
     """
 
     phase: str
@@ -59,6 +61,7 @@ class Step:
     place_m: np.ndarray
     place_tangent: np.ndarray | None
     tunnel: bool = False
+    pick_end: str | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,6 +152,8 @@ def _first_action(
     )
     if index is not None and len(steps) == 1 and index in (0, len(plan.actions) - 1):
         steps = (_end_step(steps[0], plan, current, goal, head=index == 0),)
+    elif index is not None and len(steps) > 1:
+        steps = tuple(_lead_end(s, plan, index) for s in steps)
     done = time.perf_counter()
     return Decision(steps, int(plan.cost), routed - start, done - start, action)
 
@@ -166,7 +171,28 @@ def _end_step(
     goal_first = plan.reversed != head  # which goal sample is the plan's head or tail
     k = 0 if goal_first else len(goal.samples_m) - 1
     tangent = goal.tangent_at(k) * (-1.0 if plan.reversed else 1.0)
-    return Step(step.phase, step.kind, np.array(pick), np.array(goal.samples_m[k]), tangent)
+    end = "head" if head else "tail"
+    return Step(
+        step.phase, step.kind, np.array(pick), np.array(goal.samples_m[k]), tangent, False, end
+    )
+
+
+def _lead_end(step: Step, plan: EditPlan, index: int) -> Step:
+    """The tunnel move leads the freed end through the tunnel (not a loop of the middle).
+
+    The manipulation stage frees the end nearer the tunnel element (its ``free_end`` steps);
+    the tunnel move then grasps that end, wherever it lies by then.
+    """
+    if step.phase != "tunnel_move":
+        return step
+    action = plan.actions[index]
+    n = len(plan.current)
+    i_ref = action.i
+    if i_ref is None:
+        before = [a.i for a in plan.actions[:index] if a.i is not None]
+        i_ref = min(before[-1] + 1 if before else 0, n - 1)
+    end = "head" if i_ref <= (n - 1) - i_ref else "tail"
+    return Step(step.phase, step.kind, step.pick_m, step.place_m, step.place_tangent, True, end)
 
 
 # -- plain Levenshtein -----------------------------------------------------------------------

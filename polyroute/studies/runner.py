@@ -238,7 +238,7 @@ def run_trial(
     scenario_time = time.perf_counter() - start_time
     d0 = edit_distance(start.configuration.vertices, goal.vertices, graph=graph)
     return [
-        _closed_loop(
+        closed_loop(
             context,
             options,
             spec,
@@ -254,7 +254,7 @@ def run_trial(
     ]
 
 
-def _closed_loop(
+def closed_loop(
     context: _Context,
     options: StudyOptions,
     spec: TrialSpec,
@@ -267,6 +267,11 @@ def _closed_loop(
     attempts: int,
     goal_points: np.ndarray,
 ) -> TrialRecord:
+    """Run one variant of a trial: perceive, route, act until matched, capped or failed.
+
+    Every failure (encoding after a simulated step, simulation, planning) becomes the record's
+    outcome ``failed`` with its reason; nothing is raised.
+    """
     policy, costs = variant
     t0 = time.perf_counter()
     graph, sim = context.graph, context.simulator
@@ -304,9 +309,10 @@ def _closed_loop(
             for step in decision.steps:
                 if actions >= options.max_actions:
                     break
-                result = sim.pick_and_place(
-                    step.pick_m, step.place_m, place_tangent=step.place_tangent
-                )
+                pick = step.pick_m
+                if step.pick_end is not None:
+                    pick = sim.cable_points()[0 if step.pick_end == "head" else -1]
+                result = sim.pick_and_place(pick, step.place_m, place_tangent=step.place_tangent)
                 actions += 1
                 tunnel_steps += step.tunnel
                 step_sim += result.sim_time_s
@@ -314,7 +320,7 @@ def _closed_loop(
                 steps.append(
                     {
                         "phase": step.phase,
-                        "pick_m": np.round(step.pick_m, 5).tolist(),
+                        "pick_m": np.round(pick, 5).tolist(),
                         "place_m": np.round(step.place_m, 5).tolist(),
                         "segment": result.picked_segment,
                         "place_error_m": result.place_error_m,
