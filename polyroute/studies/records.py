@@ -142,7 +142,15 @@ class RecordWriter:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        partial = self.path.is_file() and self.path.stat().st_size > 0 and not self._ends_line()
         self._stream: TextIO = self.path.open("a", encoding="utf-8")
+        if partial:  # a write was cut off: end that line so the next record starts its own
+            self._stream.write("\n")
+
+    def _ends_line(self) -> bool:
+        with self.path.open("rb") as f:
+            f.seek(-1, os.SEEK_END)
+            return f.read(1) == b"\n"
 
     def write(self, record: TrialRecord) -> None:
         """Append ``record`` and flush it to disk."""
