@@ -106,6 +106,31 @@ def test_minimal_by_brute_force(current, goal, tunnels):
     assert plan.cost == ref.brute_force(tuple(current), tuple(goal), tunnels)
 
 
+def python_plan(current, goal, tunnels, directed):
+    """The pure-Python kernel on both orientations, at any size (the compiled kernel's oracle)."""
+    problem = Problem.build(tuple(current), tuple(goal), tunnels)
+    cost, rows = dp.python_dp(problem, store=True)
+    rev = False
+    if not directed:
+        problem_r = problem.reversed_goal()
+        cost_r, rows_r = dp.python_dp(problem_r, store=True)
+        if cost_r < cost:
+            problem, cost, rows, rev = problem_r, cost_r, rows_r, True
+    return cost, rev, dp.backtrace(problem, rows)
+
+
+def compiled_plan(current, goal, tunnels, directed, backtrace=True):
+    problem = Problem.build(tuple(current), tuple(goal), tunnels)
+    return dp.compiled_plan(
+        problem.current,
+        problem.goal,
+        problem.remove,
+        problem.insert,
+        directed=directed,
+        backtrace=backtrace,
+    )
+
+
 @profile(60)
 @given(
     st.lists(st.integers(-1, 6), min_size=45, max_size=70),
@@ -113,8 +138,8 @@ def test_minimal_by_brute_force(current, goal, tunnels):
     st.frozensets(st.integers(0, 6), min_size=1, max_size=3),
     st.booleans(),
 )
-def test_numpy_kernel_matches_reference(current, goal, tunnels, directed):
-    # (n + 1) * (m + 1) > PYTHON_MAX_CELLS: the numpy kernel and its bound are used.
+def test_compiled_kernel_matches_reference(current, goal, tunnels, directed):
+    # (n + 1) * (m + 1) > PYTHON_MAX_CELLS: the compiled kernel and its bound are used.
     plan = plan_route(current, goal, tunnels=tunnels, directed=directed, reduce_slack=False)
     cost, rev, used_goal, alignment = ref.route(current, goal, tunnels, directed)
     assert (plan.cost, plan.reversed, plan.goal) == (cost, rev, used_goal)
@@ -122,26 +147,53 @@ def test_numpy_kernel_matches_reference(current, goal, tunnels, directed):
     check_plan(plan)
 
 
-@profile(300)
-@given(sequence, sequence, tunnel_set)
-def test_kernels_agree(current, goal, tunnels):
+@profile(400)
+@given(sequence, sequence, tunnel_set, st.booleans())
+def test_kernels_agree(current, goal, tunnels, directed):
     problem = Problem.build(tuple(current), tuple(goal), tunnels)
     c_py, rows = dp.python_dp(problem, store=True)
-    c_np, mat = dp.numpy_dp(problem, store=True)
-    assert c_py == c_np
-    assert np.array_equal(np.asarray(rows), mat)
-    assert dp.backtrace(problem, rows) == dp.backtrace(problem, mat)
+    expected = python_plan(current, goal, tunnels, directed)
+    assert compiled_plan(current, goal, tunnels, directed) == expected
+    assert compiled_plan(current, goal, tunnels, directed, backtrace=False) == (
+        *expected[:2],
+        None,
+    )
     if problem.is_unit_cost:
-        c_bp, state = dp.bitparallel(dp.column_masks(problem), len(current), store=True)
+        masks = dp.column_masks(problem)
+        c_bp, state = dp.bitparallel(masks, len(current), store=True)
         assert c_bp == c_py
         assert dp.bitparallel_backtrace(problem, state, c_bp) == dp.backtrace(problem, rows)
+        c_rev, state_rev = dp.bitparallel(masks[::-1], len(current), store=True)
+        c_pair, c_pair_rev, packed = dp.bitparallel_pair(masks, len(current), store=True)
+        assert (c_pair, c_pair_rev) == (c_bp, c_rev)
+        assert dp.bitparallel_pair(masks, len(current), store=False)[:2] == (c_bp, c_rev)
+        problem_r = problem.reversed_goal()
+        for reverse, prob, cost in ((False, problem, c_bp), (True, problem_r, c_rev)):
+            lane = dp.bitparallel_lane(packed, reverse=reverse)
+            assert dp.bitparallel_backtrace(prob, lane, cost) == dp.backtrace(
+                prob, dp.python_dp(prob, store=True)[1]
+            )
     for bound in (c_py, c_py + 1):
         assert dp.python_dp(problem, store=False, bound=bound)[0] == (
             None if c_py >= bound else c_py
         )
-        assert dp.numpy_dp(problem, store=False, bound=bound)[0] == (
-            None if c_py >= bound else c_py
-        )
+
+
+def test_compiled_kernel_matches_python_kernel_on_random_cases():
+    # Long sequences with many -1 (the outside rule) and tunnels anywhere, both orientations.
+    rng = np.random.default_rng(11)
+    for trial in range(120):
+        n, m = rng.integers(0, 90, size=2)
+        a = rng.integers(-1, 9, size=n).tolist()
+        b = rng.integers(-1, 9, size=m).tolist()
+        if trial % 3 == 0:
+            b = a[::-1] if trial % 2 else list(a)  # the reversed goal wins, or a tie
+            b[: len(b) // 4] = rng.integers(-1, 9, size=len(b) // 4).tolist()
+        tunnels = frozenset(rng.choice(9, size=rng.integers(0, 4), replace=False).tolist())
+        for directed in (True, False):
+            expected = python_plan(a, b, tunnels, directed)
+            assert compiled_plan(a, b, tunnels, directed) == expected, (a, b, tunnels)
+            assert compiled_plan(a, b, tunnels, directed, backtrace=False) == (*expected[:2], None)
 
 
 @profile(500)

@@ -92,6 +92,52 @@ def bitparallel(masks: list[int], n: int, *, store: bool) -> tuple[int, Any]:
     return cost, ((masks, vps, vns) if store else None)
 
 
+def bitparallel_pair(masks: list[int], n: int, *, store: bool) -> tuple[int, int, Any]:
+    """:func:`bitparallel` of the goal and of the reversed goal in one pass, on two bit lanes.
+
+    The forward lane is bits ``0 .. n - 1`` of one int, the reversed lane bits
+    ``n + 1 .. 2 n``, with a guard bit ``n`` between them that every mask clears: the carry of the
+    addition and the shifts that leave the low lane stop there, so each lane computes exactly
+    what :func:`bitparallel` computes, at the interpreter cost of one.
+
+    Returns:
+        ``(cost, cost_reversed, packed)``; with ``store``, :func:`bitparallel_lane` turns
+        ``packed`` into the ``state`` of either orientation.
+    """
+    shift = n + 1
+    low = (1 << n) - 1
+    full = low | (low << shift)
+    ones = (1 | (1 << shift)) & full
+    vp, vn = full, 0
+    vps = [vp] if store else None
+    vns = [vn] if store else None
+    for x in [f | (r << shift) for f, r in zip(masks, reversed(masks), strict=True)]:
+        x |= vn
+        d0 = ((((x & vp) + vp) ^ vp) | x) & full
+        hp = vn | (full ^ (d0 | vp))
+        hn = d0 & vp
+        hp = ((hp << 1) | ones) & full
+        hn = (hn << 1) & full
+        vp = hn | (full ^ (d0 | hp))
+        vn = hp & d0
+        if store:
+            vps.append(vp)  # type: ignore[union-attr]
+            vns.append(vn)  # type: ignore[union-attr]
+    m = len(masks)
+    cost = m + (vp & low).bit_count() - (vn & low).bit_count()
+    cost_r = m + (vp >> shift).bit_count() - (vn >> shift).bit_count()
+    return cost, cost_r, ((masks, vps, vns, shift) if store else None)
+
+
+def bitparallel_lane(packed: Any, *, reverse: bool) -> Any:
+    """The :func:`bitparallel` ``state`` of one lane of :func:`bitparallel_pair`."""
+    masks, vps, vns, shift = packed
+    if not reverse:
+        # The backtrace reads bits below n only, so the upper lane can stay.
+        return masks, vps, vns
+    return masks[::-1], [v >> shift for v in vps], [v >> shift for v in vns]
+
+
 def bitparallel_backtrace(problem: Problem, state: Any, cost: int) -> list[Step]:
     """Backtrace of :func:`bitparallel` (unit costs), in alignment order."""
     masks, vps, vns = state
@@ -205,72 +251,8 @@ def python_dp(problem: Problem, *, store: bool, bound: int | None = None) -> tup
     return cost, rows
 
 
-def numpy_dp(problem: Problem, *, store: bool, bound: int | None = None) -> tuple[int | None, Any]:
-    """General-cost distance, one vectorised numpy pass per row (best for large inputs).
-
-    Returns:
-        ``(cost, matrix)``: ``matrix`` is the ``(n + 1, m + 1)`` array when ``store``; ``cost`` is
-        ``None`` when ``bound`` was given and the cost cannot be below it.
-    """
-    cur, goal = problem.current, problem.goal
-    n, m = len(cur), len(goal)
-    rem = problem.remove
-    worst = sum(rem) + sum(problem.insert)
-    dtype = np.int32 if worst < 2**31 - 1 else np.int64
-    ins = np.asarray(problem.insert, dtype=dtype)
-    goal_arr = np.asarray(goal, dtype=np.int64)
-    prefix = np.zeros(m + 1, dtype=dtype)
-    np.cumsum(ins, out=prefix[1:])
-    prefix_tail = prefix[1:]
-    outside_rows = _outside_rows(problem)
-    matrix = np.empty((n + 1, m + 1), dtype=dtype) if store else None
-    prev = matrix[0] if store else np.empty(m + 1, dtype=dtype)
-    prev[:] = prefix
-    spare = None if store else np.empty(m + 1, dtype=dtype)
-    buf = np.empty(m + 1, dtype=dtype)
-    cand = np.empty(m, dtype=dtype)
-    sub_cache: dict[tuple[int, int], np.ndarray] = {}
-    if bound is not None:
-        offsets = np.arange(m + 1, dtype=np.int64)
-    base = 0
-    for i in range(n):
-        ci = cur[i]
-        di = rem[i]
-        key = (ci, di)
-        sub = sub_cache.get(key) if ci != OUTSIDE else None
-        if sub is None:
-            match = goal_arr == ci
-            if ci == OUTSIDE:
-                match[:] = False
-                match[list(outside_rows.get(i, ()))] = True
-            sub = np.where(match, 0, ins + (di - 1)).astype(dtype, copy=False)
-            if ci != OUTSIDE:
-                sub_cache[key] = sub
-        row = matrix[i + 1] if store else spare
-        np.add(prev[:-1], sub, out=cand)
-        np.add(prev[1:], di, out=buf[1:])
-        np.minimum(cand, buf[1:], out=cand)
-        base += di
-        buf[0] = base
-        np.subtract(cand, prefix_tail, out=buf[1:])
-        np.minimum.accumulate(buf, out=buf)
-        np.add(buf, prefix, out=row)
-        if not store:
-            prev, spare = row, prev
-        else:
-            prev = row
-        if bound is not None and i % _BOUND_EVERY == _BOUND_EVERY - 1:
-            rest = np.abs(offsets - (m - n + i + 1))
-            if int((row + rest).min()) >= bound:
-                return None, None
-    cost = int(prev[-1])
-    if bound is not None and cost >= bound:
-        return None, None
-    return cost, matrix
-
-
 def backtrace(problem: Problem, matrix: Any) -> list[Step]:
-    """Backtrace of :func:`python_dp` or :func:`numpy_dp` (general costs), in alignment order."""
+    """Backtrace of :func:`python_dp` (general costs), in alignment order."""
     cur, goal, rem, ins = problem.current, problem.goal, problem.remove, problem.insert
     i, j = len(cur), len(goal)
     steps: list[Step] = []
@@ -299,3 +281,55 @@ def backtrace(problem: Problem, matrix: Any) -> list[Step]:
             append(("insert", None, j, None, goal[j], ins[j]))
     steps.reverse()
     return steps
+
+
+_OPS = ("keep", "replace", "remove", "insert")
+
+
+def compiled_plan(
+    current: tuple[int, ...],
+    goal: tuple[int, ...],
+    remove: list[int],
+    insert: list[int],
+    *,
+    directed: bool,
+    backtrace: bool,
+) -> tuple[int, bool, list[Step] | None]:
+    """Cost, orientation and backtrace by the compiled kernel :func:`compiled.solve`.
+
+    Imports :mod:`polyroute.routing.compiled` (and so numba) on first use.
+
+    Args:
+        current: the current sequence.
+        goal: the goal sequence as given.
+        remove: remove cost of each current element.
+        insert: insert cost of each goal element.
+        directed: use the goal as given only; else the cheaper orientation (a tie keeps it).
+        backtrace: also return the steps.
+
+    Returns:
+        ``(cost, reversed, steps)``, ``steps`` in alignment order (``None`` without backtrace),
+        with ``j`` and ``vertex_to`` referring to the goal in the orientation used.
+    """
+    from polyroute.routing import compiled
+
+    n, m = len(current), len(goal)
+    data = np.array([*current, *goal, *remove, *insert], dtype=np.int64)
+    dirs = np.empty((n, m) if backtrace else (0, 0), dtype=np.uint8)
+    out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
+    cost, rev, start = compiled.solve(data, n, m, directed, backtrace, dirs, out)
+    if not backtrace:
+        return cost, bool(rev), None
+    del dirs
+    used = goal[::-1] if rev else goal
+    ops = _OPS
+    steps: list[Step] = []
+    append = steps.append
+    for op, i, j, c in out[start:].tolist():
+        if op == 2:
+            append(("remove", i, None, current[i], None, c))
+        elif op == 3:
+            append(("insert", None, j, None, used[j], c))
+        else:
+            append((ops[op], i, j, current[i], used[j], c))
+    return cost, bool(rev), steps

@@ -11,14 +11,14 @@ import numpy as np
 
 from polyroute.errors import RoutingError
 from polyroute.routing import dp
-from polyroute.routing.cost import Problem
+from polyroute.routing.cost import Problem, element_costs, outside_matches
 from polyroute.sequences import OUTSIDE, as_vertex_sequence, reduce_slack
 
 Op = Literal["keep", "replace", "remove", "insert"]
 
-#: Below this many DP cells (``(n + 1) * (m + 1)``) tunnel costs use the pure-Python kernel, above
-#: it numpy (measured crossover with ``benchmarks/bench_routing.py``: about 50 x 50).
-PYTHON_MAX_CELLS = 2_500
+#: Up to this many DP cells (``(n + 1) * (m + 1)``) tunnel costs use the pure-Python kernel, above
+#: it the compiled one (:mod:`polyroute.routing.compiled`, which loads numba).
+PYTHON_MAX_CELLS = 64
 
 
 class GraphLike(Protocol):
@@ -133,11 +133,10 @@ def plan_route(
     Raises:
         RoutingError: an entry is not an integer, is NaN or below -1, or is unknown to ``graph``.
     """
-    problem, tunnel_set = _prepare(current, goal, tunnels, reduce_slack, graph)
-    cost, rev, steps = _solve(problem, directed=directed, backtrace=True)
-    used = problem.reversed_goal() if rev else problem
+    cur, gol, tunnel_set = _prepare(current, goal, tunnels, reduce_slack, graph)
+    cost, rev, steps = _solve(cur, gol, tunnel_set, directed=directed, backtrace=True)
     actions = _actions(steps)  # type: ignore[arg-type]
-    return EditPlan(cost, rev, used.current, used.goal, actions, directed, tunnel_set)
+    return EditPlan(cost, rev, cur, gol[::-1] if rev else gol, actions, directed, tunnel_set)
 
 
 def edit_distance(
@@ -153,8 +152,8 @@ def edit_distance(
 
     Arguments and errors are those of :func:`plan_route`.
     """
-    problem, _ = _prepare(current, goal, tunnels, reduce_slack, graph)
-    return _solve(problem, directed=directed, backtrace=False)[0]
+    cur, gol, tunnel_set = _prepare(current, goal, tunnels, reduce_slack, graph)
+    return _solve(cur, gol, tunnel_set, directed=directed, backtrace=False)[0]
 
 
 def is_unit_cost(
@@ -164,8 +163,7 @@ def is_unit_cost(
 
     Then the cost is the plain Levenshtein distance (with the outside rule as the match).
     """
-    problem, _ = _prepare(current, goal, tunnels, reduce_slack, None)
-    return problem.is_unit_cost
+    return _unit_cost(*_prepare(current, goal, tunnels, reduce_slack, None))
 
 
 def _sequence(value: Any, name: str) -> tuple[int, ...]:
@@ -207,7 +205,8 @@ def _prepare(
     tunnels: Iterable[int],
     slack: bool,
     graph: GraphLike | None,
-) -> tuple[Problem, frozenset[int]]:
+) -> tuple[tuple[int, ...], tuple[int, ...], frozenset[int]]:
+    """Validated, slack-reduced current and goal, and the tunnel set."""
     cur = _sequence(current, "current")
     gol = _sequence(goal, "goal")
     if isinstance(tunnels, int):
@@ -221,7 +220,12 @@ def _prepare(
     if slack:
         cur = _reduced(cur)
         gol = _reduced(gol)
-    return Problem.build(cur, gol, tunnel_set), tunnel_set
+    return cur, gol, tunnel_set
+
+
+def _unit_cost(cur: tuple[int, ...], gol: tuple[int, ...], tunnels: frozenset[int]) -> bool:
+    """Whether no tunnel is away from the ends (the ``extra`` of an end element is 0)."""
+    return not tunnels or (tunnels.isdisjoint(cur[1:-1]) and tunnels.isdisjoint(gol[1:-1]))
 
 
 def _check_known(graph: GraphLike, sequence: tuple[int, ...], name: str) -> None:
@@ -239,38 +243,43 @@ def _check_known(graph: GraphLike, sequence: tuple[int, ...], name: str) -> None
 
 
 def _solve(
-    problem: Problem, *, directed: bool, backtrace: bool
+    cur: tuple[int, ...],
+    gol: tuple[int, ...],
+    tunnels: frozenset[int],
+    *,
+    directed: bool,
+    backtrace: bool,
 ) -> tuple[int, bool, list[dp.Step] | None]:
     """Cost, orientation and (optionally) backtrace of the best orientation."""
-    if problem.is_unit_cost:
+    if _unit_cost(cur, gol, tunnels):
+        problem = Problem.build(cur, gol, frozenset())
         masks = dp.column_masks(problem)
-        n = len(problem.current)
-        cost, state = dp.bitparallel(masks, n, store=backtrace)
-        rev = False
-        if not directed:
-            # The match predicate is symmetric, so the reversed goal's masks are reversed.
-            cost_r, state_r = dp.bitparallel(masks[::-1], n, store=backtrace)
-            if cost_r < cost:
-                problem, cost, state, rev = problem.reversed_goal(), cost_r, state_r, True
+        n = len(cur)
+        if directed:
+            cost, state = dp.bitparallel(masks, n, store=backtrace)
+            rev = False
+        else:
+            # Both orientations in one pass; the match predicate is symmetric, so the reversed
+            # goal's masks are the masks reversed.
+            cost, cost_r, packed = dp.bitparallel_pair(masks, n, store=backtrace)
+            rev = cost_r < cost
+            if rev:
+                problem, cost = problem.reversed_goal(), cost_r
+            state = dp.bitparallel_lane(packed, reverse=rev) if backtrace else None
         steps = dp.bitparallel_backtrace(problem, state, cost) if backtrace else None
         return cost, rev, steps
-    cells = (len(problem.current) + 1) * (len(problem.goal) + 1)
-    kernel = dp.python_dp if cells <= PYTHON_MAX_CELLS else dp.numpy_dp
-    cost_f, matrix = kernel(problem, store=backtrace)
+    remove = element_costs(cur, tunnels)
+    insert = element_costs(gol, tunnels)
+    if (len(cur) + 1) * (len(gol) + 1) > PYTHON_MAX_CELLS:
+        return dp.compiled_plan(cur, gol, remove, insert, directed=directed, backtrace=backtrace)
+    problem = Problem(cur, gol, remove, insert, outside_matches(cur, gol))
+    cost_f, matrix = dp.python_dp(problem, store=backtrace)
     cost, rev = int(cost_f or 0), False  # never None: no bound given
     if not directed:
-        problem_r = problem.reversed_goal()
         # The reversed orientation is bounded by the forward cost (it stops once it cannot win).
-        # Small inputs keep its matrix; large ones compute its cost only and rebuild the matrix
-        # when it wins, after dropping the forward one (one matrix alive at a time).
-        store_r = backtrace and cells <= PYTHON_MAX_CELLS
-        cost_r, matrix_r = kernel(problem_r, store=store_r, bound=cost_f)
+        problem_r = problem.reversed_goal()
+        cost_r, matrix_r = dp.python_dp(problem_r, store=backtrace, bound=cost_f)
         if cost_r is not None:
-            problem, cost, rev = problem_r, cost_r, True
-            if backtrace:
-                if matrix_r is None:
-                    matrix = None  # free it first
-                    _, matrix_r = kernel(problem_r, store=True)
-                matrix = matrix_r
+            problem, cost, rev, matrix = problem_r, cost_r, True, matrix_r
     steps = dp.backtrace(problem, matrix) if backtrace else None
     return cost, rev, steps
