@@ -36,12 +36,15 @@ class SceneOptions:
         camera: the start view.
         animation: timing of the robot animation.
         hidden: layers hidden at start (still listed in the controls, tick to show).
+        robot_meshes: ``"collision"`` (compact STL, the default) or ``"visual"`` (COLLADA,
+            about three times larger) meshes for the arm.
     """
 
     palette: Palette = DEFAULT_PALETTE
     camera: CameraOptions = field(default_factory=CameraOptions)
     animation: AnimationOptions = field(default_factory=AnimationOptions)
     hidden: tuple[str, ...] = ("cells", "graph")
+    robot_meshes: str = "collision"
 
 
 def add_scene(
@@ -94,7 +97,7 @@ def add_scene(
         if robot_plan is not None:
             robot = robot.with_base(robot_plan.T_world_base)
         q0 = robot_plan.q_start if robot_plan is not None else None
-        placer = add_robot(viewer, robot, q0, palette=palette)
+        placer = add_robot(viewer, robot, q0, palette=palette, meshes=options.robot_meshes)
         if robot_plan is not None and robot_plan.steps:
             add_plan_animation(
                 viewer,

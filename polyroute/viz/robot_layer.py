@@ -1,4 +1,8 @@
-"""Layer ``robot``: the arm's visual meshes and the gripper boxes at a joint configuration.
+"""Layer ``robot``: the arm's meshes and the gripper boxes at a joint configuration.
+
+``meshes="collision"`` (the default of static pages) draws the collision meshes (binary STL,
+about 1.9 MB for the UR3) instead of the visual ones (COLLADA, about 6.9 MB), which keeps a
+static page near 4 MB instead of 13 MB.
 
 Placements come from pinocchio forward kinematics (``forwardKinematics`` then
 ``updateGeometryPlacements`` on the robot's visual ``GeometryModel``), composed with the base
@@ -10,7 +14,7 @@ Meshes are sent as files (``.dae``, ``.stl``, ``.obj``) and parsed by the viewer
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -25,22 +29,28 @@ if TYPE_CHECKING:
 _MESH_FORMATS = {".dae": "dae", ".obj": "obj", ".stl": "stl"}
 
 
-class LinkPlacer:
-    """Forward kinematics of every visual geometry of ``robot``, with its own pinocchio data."""
+Meshes = Literal["visual", "collision"]
 
-    def __init__(self, robot: RobotModel) -> None:
+
+class LinkPlacer:
+    """Forward kinematics of every drawn geometry of ``robot``, with its own pinocchio data."""
+
+    def __init__(self, robot: RobotModel, *, meshes: Meshes = "visual") -> None:
+        if meshes not in ("visual", "collision"):
+            raise ViewerError(f"meshes must be 'visual' or 'collision', got {meshes!r}")
         self._pin = import_pinocchio()
         self.robot = robot
+        self.geometry_model = robot.visual_model if meshes == "visual" else robot.collision_model
         self._data = robot.model.createData()
-        self._geometry_data = self._pin.GeometryData(robot.visual_model)
-        self.names = tuple(_node_name(o.name) for o in robot.visual_model.geometryObjects)
+        self._geometry_data = self._pin.GeometryData(self.geometry_model)
+        self.names = tuple(_node_name(o.name) for o in self.geometry_model.geometryObjects)
 
     def placements(self, q: np.ndarray) -> list[np.ndarray]:
-        """World pose (4x4) of each visual geometry at ``q``, in ``names`` order."""
+        """World pose (4x4) of each drawn geometry at ``q``, in ``names`` order."""
         pin, robot = self._pin, self.robot
         pin.forwardKinematics(robot.model, self._data, robot.check_q(q))
         pin.updateGeometryPlacements(
-            robot.model, self._data, robot.visual_model, self._geometry_data
+            robot.model, self._data, self.geometry_model, self._geometry_data
         )
         return [robot.T_world_base @ oMg.homogeneous for oMg in self._geometry_data.oMg]
 
@@ -52,6 +62,7 @@ def add_robot(
     *,
     palette: Palette = DEFAULT_PALETTE,
     layer: str = "robot",
+    meshes: Meshes = "visual",
 ) -> LinkPlacer:
     """Layer ``robot``: every visual geometry of ``robot`` at ``q`` (``robot.q_home`` if None).
 
@@ -62,9 +73,9 @@ def add_robot(
         ViewerError: a mesh file is missing or of a type the viewer cannot load.
     """
     viewer.register_layer(layer)
-    placer = LinkPlacer(robot)
+    placer = LinkPlacer(robot, meshes=meshes)
     g = viewer.meshcat.geometry
-    for obj, name in zip(robot.visual_model.geometryObjects, placer.names, strict=True):
+    for obj, name in zip(placer.geometry_model.geometryObjects, placer.names, strict=True):
         is_gripper = name.startswith("gripper")
         color = palette.gripper if is_gripper else palette.robot
         material = g.MeshPhongMaterial(color=color, reflectivity=0.3)
