@@ -14,7 +14,7 @@ from polyroute.encoding import encode  # noqa: E402
 from polyroute.errors import EncodingError  # noqa: E402
 from polyroute.routing import plan_route  # noqa: E402
 from polyroute.studies import StudyError, StudyOptions, read_records, run_study  # noqa: E402
-from polyroute.studies import runner as runner_module  # noqa: E402
+from polyroute.studies import loop as loop_module  # noqa: E402
 from polyroute.studies.policies import plain_levenshtein_plan  # noqa: E402
 from polyroute.studies.records import TRIALS_FILE  # noqa: E402
 from polyroute.studies.runner import (  # noqa: E402
@@ -80,7 +80,7 @@ def test_an_encoding_failure_is_a_recorded_failure(cache, monkeypatch):
     context = worker_context(options)
     goal_points, goal, start = _easy(context)
     calls = {"n": 0}
-    real = runner_module.encode
+    real = loop_module.encode
 
     def flaky(points, graph, **kw):
         calls["n"] += 1
@@ -88,7 +88,7 @@ def test_an_encoding_failure_is_a_recorded_failure(cache, monkeypatch):
             raise EncodingError("the cable passes through fixture 'post_1' (test)")
         return real(points, graph, **kw)
 
-    monkeypatch.setattr(runner_module, "encode", flaky)
+    monkeypatch.setattr(loop_module, "encode", flaky)
     record = closed_loop(
         context,
         options,
@@ -110,7 +110,7 @@ def test_a_crashing_trial_becomes_a_failure_record(cache, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("policy exploded")
 
-    monkeypatch.setattr(runner_module, "decide", boom)
+    monkeypatch.setattr(loop_module, "decide", boom)
     records = run_task(small(cache), TrialSpec(0, (0, 0), "random", "random"), [("plain", "unit")])
     assert len(records) == 1
     assert records[0]["outcome"] == "failed"

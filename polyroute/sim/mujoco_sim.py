@@ -23,34 +23,19 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from polyroute.backends import import_mujoco
 from polyroute.decomposition.base import ConvexCell
 from polyroute.scene import WorkCell
 from polyroute.sim.base import CableParams, SimOptions, SimResult, SimulationError
+from polyroute.sim.footprints import Footprints
 from polyroute.transforms import inverse, transform_points
 
 #: Steps between two rest checks while settling.
 _REST_CHECK_STEPS = 10
-#: How far a tunnel entry may lie from the place point before the slide gives up [m].
-_MAX_ENTRY_M = 0.12
-
-
-@dataclass(frozen=True)
-class _Footprint:
-    """A fixture piece seen from above, in the board frame."""
-
-    equations: np.ndarray  # (H, 3) a x + b y + c <= 0 inside
-    z_min_m: float
-    z_max_m: float
-
-    def distance_bound(self, xy: np.ndarray) -> np.ndarray:
-        """Largest half-plane value per (N, 2) point: <= 0 inside the footprint."""
-        return (np.atleast_2d(xy) @ self.equations[:, :2].T + self.equations[:, 2]).max(axis=1)
 
 
 class MujocoCableSimulator:
@@ -85,7 +70,7 @@ class MujocoCableSimulator:
         self.T_world_board = np.array(scene.T_world_board, dtype=float)
         self._T_board_world = inverse(self.T_world_board)
         self._pieces = tuple(fixture_pieces)
-        self._footprints = tuple(self._footprint(piece) for _, piece in self._pieces)
+        self._footprints = Footprints(self._pieces, self._T_board_world, float(cable.radius_m))
         self._models: dict[float, object] = {}
         self._model = None
         self._data = None
@@ -330,25 +315,6 @@ class MujocoCableSimulator:
         k = int(np.argmin(dist))
         return k, float((t[k] - 0.5) * self.segment_length_m), float(dist[k])
 
-    def _footprint(self, piece: ConvexCell) -> _Footprint:
-        board = transform_points(self._T_board_world, piece.vertices_m)
-        hull = ConvexHull(board[:, :2])
-        return _Footprint(hull.equations, float(board[:, 2].min()), float(board[:, 2].max()))
-
-    def _covered(self, xy: np.ndarray, z_m: float, margin_m: float) -> bool:
-        """A fixture piece lies above height ``z_m`` within ``margin_m`` of ``xy``."""
-        return any(
-            f.z_max_m > z_m and f.distance_bound(xy)[0] <= margin_m for f in self._footprints
-        )
-
-    def _clear_height(self, a_xy: np.ndarray, b_xy: np.ndarray) -> float:
-        """Top of the tallest fixture near the straight path from a to b (board frame) [m]."""
-        count = max(int(np.linalg.norm(b_xy - a_xy) / 0.005), 1) + 1
-        path = np.linspace(a_xy, b_xy, count)
-        margin = 2 * float(self._cable.radius_m) + 0.01
-        tops = [f.z_max_m for f in self._footprints if f.distance_bound(path).min() <= margin]
-        return max(tops, default=0.0)
-
     def _trajectory(
         self,
         grasp_world: np.ndarray,
@@ -364,12 +330,12 @@ class MujocoCableSimulator:
         )
         place[2] = max(place[2], r) + o.place_lift_m
         tangent = None if tangent_world is None else T[:3, :3] @ tangent_world
-        covered = self._covered(place[:2], place[2], r)
-        entry, exit_ = self._tunnel_passage(place, pick, tangent) if covered else (None, None)
+        covered = self._footprints.covered(place[:2], place[2], r)
+        entry, exit_ = self._footprints.passage(place, pick, tangent) if covered else (None, None)
         target = place if entry is None else entry
         z = max(
             grasp[2] + o.min_lift_m,
-            self._clear_height(grasp[:2], target[:2]) + o.clearance_m + r,
+            self._footprints.clear_height(grasp[:2], target[:2]) + o.clearance_m + r,
         )
         points = [grasp, [grasp[0], grasp[1], z], [target[0], target[1], z]]
         if entry is not None:
@@ -377,43 +343,6 @@ class MujocoCableSimulator:
         else:
             points.append(place)
         return transform_points(self.T_world_board, np.array(points, dtype=float)), 1
-
-    def _tunnel_passage(
-        self, place: np.ndarray, pick: np.ndarray, tangent: np.ndarray | None
-    ) -> tuple[np.ndarray, np.ndarray | None]:
-        """Entry and exit points of the way under the fixture over ``place`` (board frame).
-
-        The way runs along the place tangent (else toward the pick), entered from the side
-        facing the pick; when the tangent's line is blocked, directions turned away from it are
-        tried. Entry and exit are the first points clear of every fixture footprint (plus 1 cm)
-        on each side; the exit is ``None`` when the far side is closed.
-        """
-        towards = pick[:2] - place[:2]
-        if tangent is not None and np.linalg.norm(tangent[:2]) > 1e-6:
-            axis = tangent[:2] / np.linalg.norm(tangent[:2])
-            direction = axis if np.dot(axis, towards) >= 0 else -axis
-        else:
-            norm = float(np.linalg.norm(towards))
-            direction = towards / norm if norm > 1e-9 else np.array([1.0, 0.0])
-        for angle in np.radians([0, 180, 30, -30, 150, -150, 60, -60, 120, -120, 90, -90]):
-            c, s = np.cos(angle), np.sin(angle)
-            u = np.array([c * direction[0] - s * direction[1], s * direction[0] + c * direction[1]])
-            entry = self._clear_along(place, u)
-            if entry is not None:
-                return entry, self._clear_along(place, -u)
-        raise SimulationError(
-            f"no way found to slide the cable under the fixture above {np.round(place, 4)} m "
-            f"(board frame): nothing is free within {_MAX_ENTRY_M} m"
-        )
-
-    def _clear_along(self, place: np.ndarray, u: np.ndarray) -> np.ndarray | None:
-        """First point from ``place`` along ``u`` clear of every footprint, plus 1 cm."""
-        r = float(self._cable.radius_m)
-        for d in np.arange(0.004, _MAX_ENTRY_M, 0.002):
-            xy = place[:2] + d * u
-            if not any(f.distance_bound(xy)[0] <= r + 0.002 for f in self._footprints):
-                return np.array([*(xy + 0.01 * u), place[2]])
-        return None
 
     def _yaw_change(self, body: int, place_tangent: np.ndarray | None) -> float:
         if place_tangent is None:

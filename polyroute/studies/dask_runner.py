@@ -12,8 +12,9 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from polyroute.errors import BackendMissingError
+from polyroute.studies.loop import run_task
+from polyroute.studies.options import StudyOptions, TrialSpec
 from polyroute.studies.records import StudyError
-from polyroute.studies.runner import StudyOptions, TrialSpec, run_task
 
 
 def _distributed() -> Any:

@@ -1,0 +1,280 @@
+"""One trial on a worker: draw its start and goal, then run the closed loop per variant.
+
+Perceive (encode the simulated cable), stop when it matches the goal or the action cap is
+reached, else route, do the chosen action's elementary steps in the simulator, repeat. Every
+failure becomes a record; :func:`run_task` never raises.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from polyroute.encoding import Configuration, encode
+from polyroute.errors import EncodingError, PolyrouteError
+from polyroute.routing import edit_distance
+from polyroute.sim.base import SimulationError
+from polyroute.studies.options import StudyOptions, TrialSpec, variant_name
+from polyroute.studies.policies import PolicyState, decide
+from polyroute.studies.records import Iteration, StudyError, TrialRecord
+
+
+@dataclass(frozen=True, eq=False)
+class _Context:
+    scene: Any
+    graph: Any
+    simulator: Any
+    goals: dict[str, np.ndarray]
+
+
+_LOCAL = threading.local()  # one context per worker thread: simulators are not thread-safe
+
+
+def worker_context(options: StudyOptions) -> _Context:
+    """Scene, graph and simulator of this worker thread, built on first use."""
+    key = json.dumps(options.to_json(), sort_keys=True)
+    cached = getattr(_LOCAL, "context", None)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    from polyroute.decomposition import decompose
+    from polyroute.graph import build_graph
+    from polyroute.scene import load_scene
+    from polyroute.sim import make_simulator
+    from polyroute.sim.scenarios import hand_made_goals
+
+    scene = load_scene(options.scene)
+    decomposition = decompose(scene, backend=options.backend, cache_dir=options.cache_dir)
+    graph = build_graph(decomposition, scene)
+    simulator = make_simulator(
+        scene, graph.fixture_pieces, cable=options.cable, options=options.sim
+    )
+    context = _Context(scene, graph, simulator, dict(hand_made_goals(scene)))
+    _LOCAL.context = (key, context)
+    return context
+
+
+def run_task(
+    options: StudyOptions, spec: TrialSpec, variants: Sequence[tuple[str, str]]
+) -> list[dict[str, Any]]:
+    """Run the ``variants`` of one trial; returns their records as JSON (never raises)."""
+    start = time.perf_counter()
+    try:
+        context = worker_context(options)
+        return [r.to_json() for r in run_trial(context, options, spec, variants)]
+    except Exception as exc:  # noqa: BLE001 - a bad trial is a record, never a crashed study
+        reason = f"error: {type(exc).__name__}: {exc}"
+        return [
+            _failed(options, spec, p, c, reason, time.perf_counter() - start).to_json()
+            for p, c in variants
+        ]
+
+
+def run_trial(
+    context: _Context,
+    options: StudyOptions,
+    spec: TrialSpec,
+    variants: Sequence[tuple[str, str]],
+) -> list[TrialRecord]:
+    """Draw the trial's start and goal, then run the closed loop once per variant."""
+    from polyroute.sim.scenarios import random_cable
+
+    start_time = time.perf_counter()
+    rng = np.random.default_rng(np.random.SeedSequence(list(spec.seed)))
+    graph, sim = context.graph, context.simulator
+    try:
+        if spec.goal_kind == "hand-made":
+            goal_points = context.goals[spec.goal_name]
+            goal = encode(goal_points, graph)
+            length = goal.length_m
+            goal_attempts = 0
+        else:
+            length = float(rng.uniform(*options.length_range_m))
+            drawn = random_cable(graph, sim, length_m=length, rng=rng)
+            goal_points, goal, goal_attempts = drawn.points_m, drawn.configuration, drawn.attempts
+        start = random_cable(graph, sim, length_m=length, rng=rng)
+    except PolyrouteError as exc:
+        elapsed = time.perf_counter() - start_time
+        return [_failed(options, spec, p, c, f"scenario: {exc}", elapsed) for p, c in variants]
+    scenario_time = time.perf_counter() - start_time
+    d0 = edit_distance(start.configuration.vertices, goal.vertices, graph=graph)
+    return [
+        closed_loop(
+            context,
+            options,
+            spec,
+            (policy, costs),
+            start.points_m,
+            goal,
+            start_distance=d0,
+            setup_time_s=scenario_time,
+            attempts=start.attempts + goal_attempts,
+            goal_points=goal_points,
+        )
+        for policy, costs in variants
+    ]
+
+
+def closed_loop(
+    context: _Context,
+    options: StudyOptions,
+    spec: TrialSpec,
+    variant: tuple[str, str],
+    start_points: np.ndarray,
+    goal: Configuration,
+    *,
+    start_distance: int,
+    setup_time_s: float,
+    attempts: int,
+    goal_points: np.ndarray,
+) -> TrialRecord:
+    """Run one variant of a trial: perceive, route, act until matched, capped or failed.
+
+    Every failure (encoding after a simulated step, simulation, planning) becomes the record's
+    outcome ``failed`` with its reason; nothing is raised.
+    """
+    policy, costs = variant
+    t0 = time.perf_counter()
+    graph, sim = context.graph, context.simulator
+    state = PolicyState()
+    iterations: list[Iteration] = []
+    actions = tunnel_steps = 0
+    sim_time = 0.0
+    outcome, reason, last_tunnel = "gave_up", "", False
+    start_config: Configuration | None = None
+    try:
+        sim_time += sim.reset(start_points).sim_time_s
+        for index in range(options.max_actions + 1):
+            e0 = time.perf_counter()
+            current = encode(sim.cable_points(), graph)
+            encode_time = time.perf_counter() - e0
+            start_config = start_config or current
+            distance = edit_distance(current.vertices, goal.vertices, graph=graph)
+            if distance == 0:
+                iterations.append(
+                    Iteration(index, list(current.vertices), 0, 0, None, [], encode_time)
+                )
+                outcome, last_tunnel = "matched", False
+                break
+            if actions >= options.max_actions:
+                iterations.append(
+                    Iteration(index, list(current.vertices), distance, None, None, [], encode_time)
+                )
+                reason = f"gave up after {actions} actions (cap {options.max_actions})"
+                break
+            decision = decide(policy, current, goal, graph, state=state, tunnel_costs=costs)
+            if not decision.steps:
+                raise StudyError(f"the {policy} policy found no step at distance {distance}")
+            steps, step_sim, step_wall = [], 0.0, 0.0
+            last_tunnel = any(s.tunnel for s in decision.steps) or _tunnel_action(decision, graph)
+            for step in decision.steps:
+                if actions >= options.max_actions:
+                    break
+                pick = step.pick_m
+                if step.pick_end is not None:
+                    pick = sim.cable_points()[0 if step.pick_end == "head" else -1]
+                result = sim.pick_and_place(pick, step.place_m, place_tangent=step.place_tangent)
+                actions += 1
+                tunnel_steps += step.tunnel
+                step_sim += result.sim_time_s
+                step_wall += result.wall_time_s
+                steps.append(
+                    {
+                        "phase": step.phase,
+                        "pick_m": np.round(pick, 5).tolist(),
+                        "place_m": np.round(step.place_m, 5).tolist(),
+                        "segment": result.picked_segment,
+                        "place_error_m": result.place_error_m,
+                    }
+                )
+            sim_time += step_sim
+            a = decision.action
+            iterations.append(
+                Iteration(
+                    index,
+                    list(current.vertices),
+                    distance,
+                    decision.policy_cost,
+                    None if a is None else [a.op, a.vertex_from, a.vertex_to, a.cost],
+                    steps,
+                    encode_time,
+                    decision.route_time_s,
+                    decision.plan_time_s,
+                    step_sim,
+                    step_wall,
+                )
+            )
+    except EncodingError as exc:
+        outcome, reason = "failed", f"encoding: {exc}"
+    except SimulationError as exc:
+        outcome, reason = "failed", f"simulation: {exc}"
+    except PolyrouteError as exc:
+        outcome, reason = "failed", f"planning: {type(exc).__name__}: {exc}"
+    start_vertices = list(start_config.vertices) if start_config is not None else []
+    return TrialRecord(
+        trial=spec.trial,
+        seed=list(spec.seed),
+        variant=variant_name(policy, costs),
+        policy=policy,
+        tunnel_costs=costs,
+        scene=context.scene.name,
+        goal_kind=spec.goal_kind,
+        goal_name=spec.goal_name,
+        length_m=float(goal.length_m),
+        start=start_vertices,
+        goal=list(goal.vertices),
+        start_distance=start_distance,
+        outcome=outcome,  # type: ignore[arg-type]
+        reason=reason,
+        actions=actions,
+        max_actions=options.max_actions,
+        tunnel_steps=tunnel_steps,
+        failed_at_tunnel=outcome != "matched" and last_tunnel,
+        iterations=iterations,
+        sim_time_s=sim_time,
+        wall_time_s=setup_time_s + time.perf_counter() - t0,
+        scenario_attempts=attempts,
+    )
+
+
+def _tunnel_action(decision: Any, graph: Any) -> bool:
+    a = decision.action
+    return a is not None and any(
+        v is not None and graph.is_tunnel(v) for v in (a.vertex_from, a.vertex_to)
+    )
+
+
+def _failed(
+    options: StudyOptions, spec: TrialSpec, policy: str, costs: str, reason: str, wall_s: float
+) -> TrialRecord:
+    return TrialRecord(
+        trial=spec.trial,
+        seed=list(spec.seed),
+        variant=variant_name(policy, costs),
+        policy=policy,
+        tunnel_costs=costs,
+        scene=options.scene,
+        goal_kind=spec.goal_kind,
+        goal_name=spec.goal_name,
+        length_m=float("nan"),
+        start=[],
+        goal=[],
+        start_distance=None,
+        outcome="failed",
+        reason=reason,
+        actions=0,
+        max_actions=options.max_actions,
+        tunnel_steps=0,
+        failed_at_tunnel=False,
+        iterations=[],
+        sim_time_s=0.0,
+        wall_time_s=wall_s,
+    )
+
+
+# -- driver ----------------------------------------------------------------------------------
