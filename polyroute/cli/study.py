@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import signal
 import sys
 import time
 from pathlib import Path
@@ -93,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         cache_dir=None if args.cache_dir is None else str(args.cache_dir),
     )
     out = args.out or Path(f"study-{Path(args.scene).stem}-s{args.seed}")
+    signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the workers too, like Ctrl-C
     bar = None if args.quiet else _Bar(len(options.variants))
     summary = run_study(
         options,
@@ -118,6 +120,10 @@ def run(args: argparse.Namespace) -> int:
             f"{row['failed']:>7}"
         )
     return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _ms(value: float | None) -> str:

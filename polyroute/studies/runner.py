@@ -180,10 +180,13 @@ def _results(
         for spec, variants in tasks:
             yield run_task(options, spec, variants)
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    try:
         futures = [pool.submit(run_task, options, spec, variants) for spec, variants in tasks]
         for future in as_completed(futures):
             yield future.result()
+    finally:  # interrupted: drop the queued trials, let the running ones end, reap the workers
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def machine_info(workers: int | None, dask: object = None) -> dict[str, Any]:
