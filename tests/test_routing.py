@@ -139,7 +139,7 @@ def compiled_plan(current, goal, tunnels, directed, backtrace=True):
     st.booleans(),
 )
 def test_compiled_kernel_matches_reference(current, goal, tunnels, directed):
-    # (n + 1) * (m + 1) > PYTHON_MAX_CELLS: the compiled kernel and its bound are used.
+    # (n + 1) * (m + 1) > PYTHON_MAX_CELLS: the compiled kernels (and the bound) are used.
     plan = plan_route(current, goal, tunnels=tunnels, directed=directed, reduce_slack=False)
     cost, rev, used_goal, alignment = ref.route(current, goal, tunnels, directed)
     assert (plan.cost, plan.reversed, plan.goal) == (cost, rev, used_goal)
@@ -159,10 +159,12 @@ def test_kernels_agree(current, goal, tunnels, directed):
         None,
     )
     if problem.is_unit_cost:
-        masks = dp.column_masks(problem)
+        masks = dp.column_masks(problem.current, problem.goal)
         c_bp, state = dp.bitparallel(masks, len(current), store=True)
         assert c_bp == c_py
-        assert dp.bitparallel_backtrace(problem, state, c_bp) == dp.backtrace(problem, rows)
+        assert dp.bitparallel_backtrace(problem.current, problem.goal, state, c_bp) == dp.backtrace(
+            problem, rows
+        )
         c_rev, state_rev = dp.bitparallel(masks[::-1], len(current), store=True)
         c_pair, c_pair_rev, packed = dp.bitparallel_pair(masks, len(current), store=True)
         assert (c_pair, c_pair_rev) == (c_bp, c_rev)
@@ -170,7 +172,7 @@ def test_kernels_agree(current, goal, tunnels, directed):
         problem_r = problem.reversed_goal()
         for reverse, prob, cost in ((False, problem, c_bp), (True, problem_r, c_rev)):
             lane = dp.bitparallel_lane(packed, reverse=reverse)
-            assert dp.bitparallel_backtrace(prob, lane, cost) == dp.backtrace(
+            assert dp.bitparallel_backtrace(prob.current, prob.goal, lane, cost) == dp.backtrace(
                 prob, dp.python_dp(prob, store=True)[1]
             )
     for bound in (c_py, c_py + 1):
@@ -194,6 +196,26 @@ def test_compiled_kernel_matches_python_kernel_on_random_cases():
             expected = python_plan(a, b, tunnels, directed)
             assert compiled_plan(a, b, tunnels, directed) == expected, (a, b, tunnels)
             assert compiled_plan(a, b, tunnels, directed, backtrace=False) == (*expected[:2], None)
+
+
+def test_compiled_unit_kernel_matches_python_kernel_on_random_cases():
+    # Unit costs on 64-bit words: lengths up to 200 (up to four words, carries between them),
+    # many -1 (the outside rule in the masks), reversed goals that win and ties.
+    rng = np.random.default_rng(5)
+    for trial in range(200):
+        n, m = rng.integers(0, 200, size=2) if trial % 2 else rng.integers(0, 12, size=2)
+        a = rng.integers(-1, 9, size=n).tolist()
+        b = rng.integers(-1, 9, size=m).tolist()
+        if trial % 3 == 0:
+            b = a[::-1] if trial % 2 else list(a)
+            b[: len(b) // 5] = rng.integers(-1, 9, size=len(b) // 5).tolist()
+        for directed in (True, False):
+            expected = python_plan(a, b, frozenset(), directed)
+            got = dp.compiled_unit_plan(tuple(a), tuple(b), directed=directed, backtrace=True)
+            assert got == expected, (a, b, directed)
+            assert dp.compiled_unit_plan(
+                tuple(a), tuple(b), directed=directed, backtrace=False
+            ) == (*expected[:2], None)
 
 
 @profile(500)

@@ -32,6 +32,14 @@ _FILL_SIGNATURE = f"int64({_I64}, {_I64}, {_I64}, {_I64}, uint8[:, ::1], boolean
 _SOLVE_SIGNATURE = (
     f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[:, ::1], int64[:, ::1])"
 )
+_U64_2D = "uint64[:, ::1]"
+_MASKS_SIGNATURE = f"void({_I64}, {_I64}, {_U64_2D})"
+_BITS_SIGNATURE = f"int64({_U64_2D}, int64, boolean, {_U64_2D}, {_U64_2D}, boolean)"
+_PREFIX_SIGNATURE = "int64(uint64[::1], int64)"
+_UNIT_SIGNATURE = (
+    f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, {_U64_2D}, {_U64_2D}, "
+    f"{_U64_2D}, int64[:, ::1])"
+)
 
 
 @njit(_MATCH_SIGNATURE, cache=True, nogil=True)
@@ -63,7 +71,14 @@ def fill(
     store: bool,
     bound: int,
 ) -> int:
-    """Fill ``D`` row by row; return ``D[n][m]``, or ``-1`` once it cannot be below ``bound``.
+    """Fill the DP row by row; return ``D[n][m]``, or ``-1`` once it cannot be below ``bound``.
+
+    The rows hold ``E[i][j] = D[i][j] - R[i] - C[j]`` (``R``, ``C``: prefix sums of the remove
+    and insert costs), which turns the recurrence into
+    ``E[i][j] = min(E[i-1][j-1] - w, E[i-1][j], E[i][j-1])`` with ``w = 1`` on a mismatch and
+    ``rem[i-1] + ins[j-1]`` on a match, and the borders into zeros. The three candidates differ
+    from those of ``D`` by the same ``R[i] + C[j]``, so the comparisons (and the choices) are
+    those of ``D``; only the serial dependency along the row gets shorter (a ``min``, no add).
 
     Args:
         cur: the current sequence (``n`` vertices, ``-1`` outside).
@@ -76,26 +91,25 @@ def fill(
     """
     n = cur.shape[0]
     m = goal.shape[0]
-    prev = np.empty(m + 1, dtype=np.int64)
-    row = np.empty(m + 1, dtype=np.int64)
-    prev[0] = 0
+    prev = np.zeros(m + 1, dtype=np.int64)
+    row = np.zeros(m + 1, dtype=np.int64)
+    prefix = np.zeros(m + 1, dtype=np.int64)
     for j in range(m):
-        prev[j + 1] = prev[j] + ins[j]
+        prefix[j + 1] = prefix[j] + ins[j]
+    total_rem = 0
     for i in range(n):
         ci = cur[i]
         di = rem[i]
-        t = di - 1
-        x = prev[0] + di
-        row[0] = x
+        total_rem += di
+        x = 0
         for j in range(m):
             if goal[j] == ci and (ci != OUTSIDE or outside_match(cur, i, goal, j)):
-                diag = prev[j]
+                diag = prev[j] - di - ins[j]
                 d = KEEP
             else:
-                diag = prev[j] + ins[j] + t
+                diag = prev[j] - 1
                 d = REPLACE
-            up = prev[j + 1] + di
-            x += ins[j]
+            up = prev[j + 1]
             if up < diag:
                 diag = up
                 d = REMOVE
@@ -110,14 +124,14 @@ def fill(
         if bound >= 0 and i % _BOUND_EVERY == _BOUND_EVERY - 1:
             # Every path from row i + 1 still needs |(n - i - 1) - (m - j)| indels of cost >= 1.
             shift = m - n + i + 1
-            low = prev[0] + abs(shift)
+            low = abs(shift)
             for j in range(1, m + 1):
-                here = prev[j] + abs(j - shift)
+                here = prev[j] + prefix[j] + abs(j - shift)
                 if here < low:
                     low = here
-            if low >= bound:
+            if low + total_rem >= bound:
                 return -1
-    cost = prev[m]
+    cost = prev[m] + total_rem + prefix[m]
     if bound >= 0 and cost >= bound:
         return -1
     return cost
@@ -197,4 +211,211 @@ def solve(
             out[k, 1] = i
             out[k, 2] = j
             out[k, 3] = 0 if d == KEEP else rem[i] + ins[j] - 1
+    return cost, rev, k
+
+
+@njit("int64(uint64)", cache=True, nogil=True)
+def popcount(x: int) -> int:
+    """Number of set bits of a 64-bit word (the SWAR sum; LLVM emits ``popcnt`` for it)."""
+    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return np.int64((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
+
+
+@njit(_MASKS_SIGNATURE, cache=True, nogil=True)
+def match_masks(cur: np.ndarray, goal: np.ndarray, masks: np.ndarray) -> None:
+    """Set in ``masks[j]`` (64-bit words) the bit of each ``i`` that matches ``goal[j]``."""
+    order = np.argsort(cur, kind="mergesort")
+    ordered = cur[order]
+    masks[:] = 0
+    for j in range(goal.shape[0]):
+        g = goal[j]
+        for k in range(np.searchsorted(ordered, g), np.searchsorted(ordered, g, side="right")):
+            i = order[k]
+            if g != OUTSIDE or outside_match(cur, i, goal, j):
+                masks[j, i >> 6] |= np.uint64(1) << np.uint64(i & 63)
+
+
+@njit(_BITS_SIGNATURE, cache=True, nogil=True)
+def bits_fill(
+    masks: np.ndarray, n: int, reverse: bool, vps: np.ndarray, vns: np.ndarray, store: bool
+) -> int:
+    """Hyyrö's bit-parallel unit-cost DP on 64-bit words; return ``D[n][m]``.
+
+    The word-by-word form of :func:`polyroute.routing.dp.bitparallel`: the addition and the two
+    left shifts carry from word to word, and the bits above ``n`` in the last word are cleared
+    after each column (they never reach lower bits).
+
+    Args:
+        masks: :func:`match_masks` of the goal as given.
+        n: length of the current sequence.
+        reverse: read ``masks`` back to front (the reversed goal).
+        vps: ``(m + 1, words)``; with ``store``, ``vps[j]`` receives the positive vertical deltas
+            of column ``j`` of ``D`` (bit ``i - 1``: ``D[i][j] - D[i - 1][j] == 1``).
+        vns: the same for the negative deltas.
+        store: write ``vps`` and ``vns``.
+    """
+    m, words = masks.shape
+    one = np.uint64(1)
+    top = np.uint64(63)
+    vp = np.empty(words, dtype=np.uint64)
+    vn = np.zeros(words, dtype=np.uint64)
+    vp[:] = ~np.uint64(0)
+    last = ~np.uint64(0)
+    if n & 63:
+        last = (one << np.uint64(n & 63)) - one
+    if words:
+        vp[words - 1] = last
+    if store:
+        vps[0] = vp
+        vns[0] = vn
+    for j in range(m):
+        column = m - 1 - j if reverse else j
+        carry = np.uint64(0)
+        hp_in = one
+        hn_in = np.uint64(0)
+        for w in range(words):
+            x = masks[column, w] | vn[w]
+            v = vp[w]
+            t = x & v
+            s = t + v
+            s2 = s + carry
+            carry = one if (s < t or s2 < s) else np.uint64(0)
+            d0 = (s2 ^ v) | x
+            hn = d0 & v
+            hp = vn[w] | ~(d0 | v)
+            hp2 = (hp << one) | hp_in
+            hp_in = hp >> top
+            hn2 = (hn << one) | hn_in
+            hn_in = hn >> top
+            vp[w] = hn2 | ~(d0 | hp2)
+            vn[w] = hp2 & d0
+        if words:
+            vp[words - 1] &= last
+            vn[words - 1] &= last
+        if store:
+            vps[j + 1] = vp
+            vns[j + 1] = vn
+    cost = m
+    for w in range(words):
+        cost += popcount(vp[w]) - popcount(vn[w])
+    return cost
+
+
+@njit(_PREFIX_SIGNATURE, cache=True, nogil=True)
+def prefix_count(words: np.ndarray, k: int) -> int:
+    """Number of set bits below bit ``k`` of the multi-word ``words``."""
+    full = k >> 6
+    total = 0
+    for w in range(full):
+        total += popcount(words[w])
+    if k & 63:
+        total += popcount(words[full] & ((np.uint64(1) << np.uint64(k & 63)) - np.uint64(1)))
+    return total
+
+
+@njit(_UNIT_SIGNATURE, cache=True, nogil=True)
+def solve_unit(
+    data: np.ndarray,
+    n: int,
+    m: int,
+    directed: bool,
+    backtrace: bool,
+    masks: np.ndarray,
+    vps: np.ndarray,
+    vns: np.ndarray,
+    out: np.ndarray,
+) -> tuple[int, int, int]:
+    """:func:`solve` for unit costs, by :func:`bits_fill` (``2 n m`` bits kept, not ``8 n m``).
+
+    Args:
+        data: ``current (n), goal (m)`` in one array.
+        n: length of the current sequence.
+        m: length of the goal sequence.
+        directed: see :func:`solve`.
+        backtrace: see :func:`solve`.
+        masks: ``(m, ceil(n / 64))`` scratch for :func:`match_masks`.
+        vps: ``(m + 1, ceil(n / 64))`` scratch for the backtrace.
+        vns: the same.
+        out: see :func:`solve`.
+
+    Returns:
+        See :func:`solve`.
+    """
+    cur = data[:n]
+    goal = data[n : n + m]
+    match_masks(cur, goal, masks)
+    cost = bits_fill(masks, n, False, vps, vns, backtrace)
+    rev = 0
+    if not directed:
+        # The match predicate is symmetric: the reversed goal's masks are the masks reversed.
+        cost_r = bits_fill(masks, n, True, vps, vns, False)
+        if cost_r < cost:
+            cost = cost_r
+            rev = 1
+            if backtrace:
+                bits_fill(masks, n, True, vps, vns, True)
+    k = n + m
+    if not backtrace:
+        return cost, rev, k
+    one = np.uint64(1)
+    i = n
+    j = m
+    d = cost
+    while i > 0 and j > 0:
+        row = i - 1
+        bit = one << np.uint64(row & 63)
+        column = m - j if rev else j - 1
+        k -= 1
+        if masks[column, row >> 6] & bit:
+            i -= 1
+            j -= 1
+            out[k, 0] = KEEP
+            out[k, 1] = i
+            out[k, 2] = j
+            out[k, 3] = 0
+            continue
+        diag = j - 1 + prefix_count(vps[j - 1], row) - prefix_count(vns[j - 1], row)
+        if diag + 1 == d:
+            i -= 1
+            j -= 1
+            out[k, 0] = REPLACE
+            out[k, 1] = i
+            out[k, 2] = j
+            out[k, 3] = 1
+            d = diag
+            continue
+        up = d
+        if vps[j, row >> 6] & bit:
+            up -= 1
+        if vns[j, row >> 6] & bit:
+            up += 1
+        if up + 1 == d:
+            i -= 1
+            out[k, 0] = REMOVE
+            out[k, 1] = i
+            out[k, 2] = -1
+            d = up
+        else:
+            j -= 1
+            out[k, 0] = INSERT
+            out[k, 1] = -1
+            out[k, 2] = j
+            d -= 1
+        out[k, 3] = 1
+    while i > 0:
+        i -= 1
+        k -= 1
+        out[k, 0] = REMOVE
+        out[k, 1] = i
+        out[k, 2] = -1
+        out[k, 3] = 1
+    while j > 0:
+        j -= 1
+        k -= 1
+        out[k, 0] = INSERT
+        out[k, 1] = -1
+        out[k, 2] = j
+        out[k, 3] = 1
     return cost, rev, k

@@ -69,25 +69,39 @@ def _outside_pair(near_i: frozenset[int], near_j: frozenset[int]) -> bool:
 
 
 def outside_matches(current: Sequence[int], goal: Sequence[int]) -> dict[int, frozenset[int]]:
-    """Map each goal ``-1`` index to the indices of the current ``-1`` it matches."""
-    cur_out = [(i, neighbours(current, i)) for i in _positions(current, OUTSIDE)]
+    """Map each goal ``-1`` index to the indices of the current ``-1`` it matches.
+
+    The rule of :func:`elements_match`, with the neighbours as pairs: a missing neighbour is
+    ``-2`` on the current side and ``-3`` on the goal side (no vertex is below ``-1``), so two
+    missing neighbours never meet, and the lone ``(-1,)`` pair is the one special case.
+    """
+    goal_out = _positions(goal, OUTSIDE)
+    if not goal_out:
+        return {}
+    cur_out = _positions(current, OUTSIDE)
+    n, m = len(current), len(goal)
+    if n == 1 and m == 1:
+        return {0: frozenset(cur_out)}
+    last_n, last_m = n - 1, m - 1
+    near = [(i, current[i - 1] if i else -2, current[i + 1] if i < last_n else -2) for i in cur_out]
     out: dict[int, frozenset[int]] = {}
-    for j in _positions(goal, OUTSIDE):
-        near = neighbours(goal, j)
-        out[j] = frozenset(i for i, n_i in cur_out if _outside_pair(n_i, near))
+    for j in goal_out:
+        b1 = goal[j - 1] if j else -3
+        b2 = goal[j + 1] if j < last_m else -3
+        out[j] = frozenset(
+            [i for i, a1, a2 in near if a1 == b1 or a1 == b2 or a2 == b1 or a2 == b2]
+        )
     return out
 
 
 def _positions(sequence: Sequence[int], vertex: int) -> list[int]:
-    """Indices of ``vertex`` in ``sequence`` (C-speed scan with ``.index``)."""
+    """Indices of ``vertex`` in ``sequence`` (C-speed scan with ``.count`` and ``.index``)."""
     out: list[int] = []
     k = -1
-    try:
-        while True:
-            k = sequence.index(vertex, k + 1)
-            out.append(k)
-    except ValueError:
-        return out
+    for _ in range(sequence.count(vertex)):
+        k = sequence.index(vertex, k + 1)
+        out.append(k)
+    return out
 
 
 @dataclass(frozen=True, slots=True)

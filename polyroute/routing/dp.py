@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from polyroute.routing.cost import Problem
+from polyroute.routing.cost import Problem, outside_matches
 from polyroute.sequences import OUTSIDE
 
 #: One backtrace step: ``(op, i, j, vertex_from, vertex_to, cost)``.
@@ -42,21 +42,22 @@ Step = tuple[str, int | None, int | None, int | None, int | None, int]
 _BOUND_EVERY = 4
 
 
-def column_masks(problem: Problem) -> list[int]:
+def column_masks(current: tuple[int, ...], goal: tuple[int, ...]) -> list[int]:
     """For each goal index ``j``, the bit mask of the current indices ``i`` that match it."""
     by_vertex: dict[int, int] = {}
-    for i, vertex in enumerate(problem.current):
-        if vertex != OUTSIDE:
-            by_vertex[vertex] = by_vertex.get(vertex, 0) | (1 << i)
-    masks = []
-    for j, vertex in enumerate(problem.goal):
-        if vertex == OUTSIDE:
+    get = by_vertex.get
+    bit = 1
+    for vertex in current:
+        by_vertex[vertex] = get(vertex, 0) | bit
+        bit <<= 1
+    masks = [get(vertex, 0) for vertex in goal]
+    if OUTSIDE in by_vertex and OUTSIDE in goal:
+        # The outside rule replaces plain equality for the -1.
+        for j, rows in outside_matches(current, goal).items():
             mask = 0
-            for i in problem.outside[j]:
+            for i in rows:
                 mask |= 1 << i
-            masks.append(mask)
-        else:
-            masks.append(by_vertex.get(vertex, 0))
+            masks[j] = mask
     return masks
 
 
@@ -138,10 +139,11 @@ def bitparallel_lane(packed: Any, *, reverse: bool) -> Any:
     return masks[::-1], [v >> shift for v in vps], [v >> shift for v in vns]
 
 
-def bitparallel_backtrace(problem: Problem, state: Any, cost: int) -> list[Step]:
-    """Backtrace of :func:`bitparallel` (unit costs), in alignment order."""
+def bitparallel_backtrace(
+    cur: tuple[int, ...], goal: tuple[int, ...], state: Any, cost: int
+) -> list[Step]:
+    """Backtrace of :func:`bitparallel` (unit costs) of ``cur -> goal``, in alignment order."""
     masks, vps, vns = state
-    cur, goal = problem.current, problem.goal
     i, j, d = len(cur), len(goal), cost
     steps: list[Step] = []
     append = steps.append
@@ -295,9 +297,10 @@ def compiled_plan(
     directed: bool,
     backtrace: bool,
 ) -> tuple[int, bool, list[Step] | None]:
-    """Cost, orientation and backtrace by the compiled kernel :func:`compiled.solve`.
+    """Cost, orientation and backtrace by the compiled general-cost kernel.
 
-    Imports :mod:`polyroute.routing.compiled` (and so numba) on first use.
+    Imports :mod:`polyroute.routing.compiled` (and so numba) on first use. The big buffers are
+    allocated here, with numpy, so that ``tracemalloc`` sees them.
 
     Args:
         current: the current sequence.
@@ -318,9 +321,33 @@ def compiled_plan(
     dirs = np.empty((n, m) if backtrace else (0, 0), dtype=np.uint8)
     out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
     cost, rev, start = compiled.solve(data, n, m, directed, backtrace, dirs, out)
-    if not backtrace:
-        return cost, bool(rev), None
     del dirs
+    return cost, bool(rev), _steps(current, goal, rev, out, start) if backtrace else None
+
+
+def compiled_unit_plan(
+    current: tuple[int, ...], goal: tuple[int, ...], *, directed: bool, backtrace: bool
+) -> tuple[int, bool, list[Step] | None]:
+    """:func:`compiled_plan` for unit costs, by the compiled bit-parallel kernel."""
+    from polyroute.routing import compiled
+
+    n, m = len(current), len(goal)
+    words = (n + 63) // 64
+    data = np.array([*current, *goal], dtype=np.int64)
+    masks = np.empty((m, words), dtype=np.uint64)
+    rows = m + 1 if backtrace else 0
+    vps = np.empty((rows, words), dtype=np.uint64)
+    vns = np.empty((rows, words), dtype=np.uint64)
+    out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
+    cost, rev, start = compiled.solve_unit(data, n, m, directed, backtrace, masks, vps, vns, out)
+    del masks, vps, vns
+    return cost, bool(rev), _steps(current, goal, rev, out, start) if backtrace else None
+
+
+def _steps(
+    current: tuple[int, ...], goal: tuple[int, ...], rev: int, out: np.ndarray, start: int
+) -> list[Step]:
+    """The rows ``(op, i, j, cost)`` of a compiled backtrace as steps."""
     used = goal[::-1] if rev else goal
     ops = _OPS
     steps: list[Step] = []
@@ -332,4 +359,4 @@ def compiled_plan(
             append(("insert", None, j, None, used[j], c))
         else:
             append((ops[op], i, j, current[i], used[j], c))
-    return cost, bool(rev), steps
+    return steps

@@ -251,9 +251,14 @@ def _solve(
     backtrace: bool,
 ) -> tuple[int, bool, list[dp.Step] | None]:
     """Cost, orientation and (optionally) backtrace of the best orientation."""
-    if _unit_cost(cur, gol, tunnels):
-        problem = Problem.build(cur, gol, frozenset())
-        masks = dp.column_masks(problem)
+    unit = _unit_cost(cur, gol, tunnels)
+    if (len(cur) + 1) * (len(gol) + 1) > PYTHON_MAX_CELLS:
+        if unit:
+            return dp.compiled_unit_plan(cur, gol, directed=directed, backtrace=backtrace)
+        remove, insert = element_costs(cur, tunnels), element_costs(gol, tunnels)
+        return dp.compiled_plan(cur, gol, remove, insert, directed=directed, backtrace=backtrace)
+    if unit:
+        masks = dp.column_masks(cur, gol)
         n = len(cur)
         if directed:
             cost, state = dp.bitparallel(masks, n, store=backtrace)
@@ -264,14 +269,12 @@ def _solve(
             cost, cost_r, packed = dp.bitparallel_pair(masks, n, store=backtrace)
             rev = cost_r < cost
             if rev:
-                problem, cost = problem.reversed_goal(), cost_r
+                cost = cost_r
             state = dp.bitparallel_lane(packed, reverse=rev) if backtrace else None
-        steps = dp.bitparallel_backtrace(problem, state, cost) if backtrace else None
-        return cost, rev, steps
-    remove = element_costs(cur, tunnels)
-    insert = element_costs(gol, tunnels)
-    if (len(cur) + 1) * (len(gol) + 1) > PYTHON_MAX_CELLS:
-        return dp.compiled_plan(cur, gol, remove, insert, directed=directed, backtrace=backtrace)
+        if not backtrace:
+            return cost, rev, None
+        return cost, rev, dp.bitparallel_backtrace(cur, gol[::-1] if rev else gol, state, cost)
+    remove, insert = element_costs(cur, tunnels), element_costs(gol, tunnels)
     problem = Problem(cur, gol, remove, insert, outside_matches(cur, gol))
     cost_f, matrix = dp.python_dp(problem, store=backtrace)
     cost, rev = int(cost_f or 0), False  # never None: no bound given
