@@ -1,6 +1,9 @@
 """Benchmark the routing stage against a naive DP and rapidfuzz.
 
-Run ``python benchmarks/bench_routing.py`` (about two minutes) or ``--quick`` (seconds).
+Run ``python benchmarks/bench_routing.py`` (about two minutes) or ``--quick`` (seconds). With
+``--baseline DIR`` (a directory holding another checkout's ``polyroute`` package, e.g. from
+``git archive <commit> polyroute | tar -x -C DIR``) that version's ``plan_route`` is timed in the
+same run, row by row, and its plans are checked to be identical.
 
 Inputs: slack-free sequences of cells ``0..63`` framed by ``-1`` (outside), ``n = m``. "near":
 the goal is the current with a quarter of its elements replaced (the usual closed-loop case),
@@ -9,22 +12,35 @@ few tunnel elements away from the ends; without them the cost is unit (bit-paral
 
 Columns, all medians of repeated ``time.perf_counter_ns`` runs, in microseconds:
 
+* ``kernel``: the kernel ``plan_route`` uses: ``bits`` (unit costs, bit-parallel) or ``dp``
+  (tunnel costs), in pure Python (``/py``, up to ``PYTHON_MAX_CELLS``) or compiled (``/jit``).
 * ``plan``: ``plan_route`` (validation, slack reduction, both directions, backtrace, actions).
 * ``cost``: ``edit_distance`` (both directions, no backtrace).
 * ``naive``: the plainest pure-Python DP with the same cost model: full matrix for both
   directions, then backtrace (skipped above n = 1000).
 * ``rapidfuzz``: ``rapidfuzz.distance.Levenshtein.editops`` on both directions (unit costs,
   plain equality: not our cost model, the practical limit for the unit case).
-* ``peak MB``: ``tracemalloc`` peak of one ``plan_route`` call (numpy arrays included).
+* ``peak MB``: ``tracemalloc`` peak of one ``plan_route`` call (numpy arrays included; the
+  compiled kernels' buffers are allocated with numpy, only their O(n + m) rows are not traced).
+* ``before``, ``before/plan``: the ``--baseline`` checkout's ``plan_route`` (only with it).
+
+The header also gives the one-off cost of the compiled kernels in a fresh process: the first
+``plan_route`` that needs them imports numba and loads the cached machine code (``cache warm``),
+or compiles it when there is no cache yet (``cache cold``, measured with an empty
+``NUMBA_CACHE_DIR``).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import os
 import platform
 import random
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from functools import partial
@@ -34,7 +50,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from polyroute.routing import edit_distance, plan_route  # noqa: E402
+from polyroute.routing import edit_distance, is_unit_cost, plan_route  # noqa: E402
+from polyroute.routing.plan import PYTHON_MAX_CELLS  # noqa: E402
 
 CELLS = 64
 TUNNELS = frozenset(range(0, CELLS, 11))  # 6 tunnel cells
@@ -122,6 +139,51 @@ def both_editops(levenshtein, cur, goal, rgoal):
     return levenshtein.editops(cur, goal), levenshtein.editops(cur, rgoal)
 
 
+def load_baseline(directory: str):
+    """``plan_route`` of the ``polyroute`` package in ``directory``, imported beside ours.
+
+    Its modules are imported under the name ``polyroute``, then removed from ``sys.modules`` (its
+    functions keep their own module globals), and our package is restored.
+    """
+    ours = {k: v for k, v in sys.modules.items() if k == "polyroute" or k.startswith("polyroute.")}
+    for k in ours:
+        del sys.modules[k]
+    sys.path.insert(0, directory)
+    try:
+        routing = importlib.import_module("polyroute.routing")
+        if not Path(routing.__file__).resolve().is_relative_to(Path(directory).resolve()):
+            raise SystemExit(f"--baseline {directory}: no polyroute package there")
+        plan = routing.plan_route
+    finally:
+        sys.path.remove(directory)
+        for k in [k for k in sys.modules if k == "polyroute" or k.startswith("polyroute.")]:
+            del sys.modules[k]
+        sys.modules.update(ours)
+    return plan
+
+
+def plan_key(plan) -> tuple:
+    """Everything a plan says, as plain values (to compare plans of two versions)."""
+    actions = [(a.op, a.i, a.j, a.vertex_from, a.vertex_to, a.cost) for a in plan.actions]
+    return plan.cost, plan.reversed, plan.current, plan.goal, actions, plan.directed, plan.tunnels
+
+
+def first_call_s(cache_dir: str) -> float:
+    """Seconds of the first compiled ``plan_route`` in a fresh process using ``cache_dir``."""
+    code = (
+        "import time, polyroute.routing as r\n"
+        "a = [-1, *range(1, 19), -1]; b = [-1, *range(3, 21), -1]\n"
+        "t = time.perf_counter(); r.plan_route(a, b, tunnels={5}); u = time.perf_counter()\n"
+        "r.plan_route(a, b); print(u - t + time.perf_counter() - u)\n"
+    )
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True, check=True
+    )
+    return float(out.stdout)
+
+
 def median_us(fn, budget_s: float, max_reps: int) -> float:
     fn()  # warm-up
     times = []
@@ -150,7 +212,9 @@ def fmt(x: float | None) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes, short budgets")
+    parser.add_argument("--baseline", metavar="DIR", help="time this checkout's plan_route too")
     args = parser.parse_args()
+    before = load_baseline(args.baseline) if args.baseline else None
     sizes = (10, 20, 50, 100) if args.quick else (10, 20, 50, 100, 1000, 5000)
     budget = 0.1 if args.quick else 0.6
     try:
@@ -167,11 +231,22 @@ def main() -> None:
         print(f"   rapidfuzz {rapidfuzz.__version__}")
     else:
         print("   rapidfuzz not installed")
+    import numba
+
+    with tempfile.TemporaryDirectory() as cache:
+        cold, warm = first_call_s(cache), first_call_s(cache)
+    print(
+        f"numba    : {numba.__version__}; first compiled plan in a fresh process: "
+        f"{cold:.2f} s cache cold (compile), {warm:.2f} s cache warm (import + load)"
+    )
     print("times: median microseconds; ratios: naive/plan and plan/rapidfuzz")
     header = (
-        f"{'n=m':>5} {'tunnels':>7} {'goal':>6} {'cost':>6} {'plan':>9} {'cost-only':>9} "
-        f"{'naive':>11} {'rapidfuzz':>9} {'naive/plan':>10} {'plan/rf':>8} {'peak MB':>8}"
+        f"{'n=m':>5} {'tunnels':>7} {'goal':>6} {'cost':>6} {'kernel':>9} {'plan':>9} "
+        f"{'cost-only':>9} {'naive':>11} {'rapidfuzz':>9} {'naive/plan':>10} {'plan/rf':>8} "
+        f"{'peak MB':>8}"
     )
+    if before is not None:
+        header += f" {'before':>9} {'before/plan':>11}"
     print(header)
     print("-" * len(header))
     rng = random.Random(20240611)
@@ -196,13 +271,22 @@ def main() -> None:
                     run_rf = partial(both_editops, Levenshtein, cur, goal, goal[::-1])
                     t_rf = median_us(run_rf, budget, reps)
                 mem = peak_mb(run_plan)
-                print(
-                    f"{n:>5} {'yes' if tunnels else 'no':>7} {kind:>6} {cost:>6} "
+                unit = is_unit_cost(cur, goal, tunnels=tunnels)
+                jit = (len(cur) + 1) * (len(goal) + 1) > PYTHON_MAX_CELLS
+                kernel = ("bits" if unit else "dp") + ("/jit" if jit else "/py")
+                line = (
+                    f"{n:>5} {'yes' if tunnels else 'no':>7} {kind:>6} {cost:>6} {kernel:>9} "
                     f"{fmt(t_plan):>9} {fmt(t_cost):>9} "
                     f"{fmt(t_naive) if t_naive else 'skipped':>11} {fmt(t_rf):>9} "
                     f"{fmt(t_naive / t_plan) if t_naive else '-':>10} "
                     f"{fmt(t_plan / t_rf) if t_rf else '-':>8} {mem:>8.1f}"
                 )
+                if before is not None:
+                    run_before = partial(before, cur, goal, tunnels=tunnels)
+                    assert plan_key(run_before()) == plan_key(run_plan()), (n, kind)
+                    t_before = median_us(run_before, budget, reps)
+                    line += f" {fmt(t_before):>9} {fmt(t_before / t_plan):>11}"
+                print(line, flush=True)
     print("naive is skipped above n = 1000 (it would take minutes); rapidfuzz times two editops")
     print("calls (goal and reversed goal) with plain equality and unit costs.")
 

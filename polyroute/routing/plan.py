@@ -166,17 +166,21 @@ def is_unit_cost(
     return _unit_cost(*_prepare(current, goal, tunnels, reduce_slack, None))
 
 
+def _plain_ints(values: tuple | list | frozenset | set) -> bool:
+    """Whether every entry is a plain ``int`` (not a bool) and none is below -1."""
+    return not values or (set(map(type, values)) == {int} and min(values) >= OUTSIDE)
+
+
 def _sequence(value: Any, name: str) -> tuple[int, ...]:
-    vertices = getattr(value, "vertices", value)
+    # An exact list or tuple has no .vertices: skip the (failing) attribute lookup.
+    vertices = value if type(value) in (list, tuple) else getattr(value, "vertices", value)
     if vertices is None:
         raise RoutingError(f"{name} is None; expected a sequence of integer vertices")
     if isinstance(vertices, np.ndarray) and vertices.dtype.kind in "iu":
         vertices = vertices.tolist()
     if isinstance(vertices, tuple | list | frozenset | set):
         # Fast path, same result as as_vertex_sequence: plain ints (not bools), none below -1.
-        if not vertices:
-            return ()
-        if set(map(type, vertices)) == {int} and min(vertices) >= OUTSIDE:
+        if _plain_ints(vertices):
             return (
                 tuple(sorted(vertices))
                 if isinstance(vertices, set | frozenset)
@@ -211,7 +215,10 @@ def _prepare(
     gol = _sequence(goal, "goal")
     if isinstance(tunnels, int):
         tunnels = (tunnels,)
-    tunnel_set = frozenset(_sequence(tunnels, "tunnels"))
+    if type(tunnels) is frozenset and _plain_ints(tunnels):
+        tunnel_set = tunnels
+    else:
+        tunnel_set = frozenset(_sequence(tunnels, "tunnels"))
     if graph is not None:
         _check_known(graph, cur, "current")
         _check_known(graph, gol, "goal")
