@@ -1,16 +1,23 @@
-"""The tunnel-cost dynamic programme and its backtrace, compiled with numba.
+"""The routing kernels compiled with numba: general costs and unit costs, with backtraces.
 
-This module imports numba, so :mod:`polyroute.routing.plan` imports it only when a plan first
-needs it (tunnel costs above :data:`polyroute.routing.plan.PYTHON_MAX_CELLS`); ``import
-polyroute.routing`` and small plans never load numba.
+This module imports numba, so :mod:`polyroute.routing.dp` imports it only when a plan first needs
+it (more than :data:`polyroute.routing.plan.PYTHON_MAX_CELLS` cells); ``import polyroute.routing``
+and tiny plans never load numba.
 
-:func:`solve` does a whole plan in one compiled call: the forward fill, the reversed goal bounded
-by the forward cost, the refill of the reversed goal when it wins, and the backtrace. It computes
-the same ``D`` as :func:`polyroute.routing.dp.python_dp` and applies the same tie rule (diagonal,
-then remove, then insert), but instead of keeping ``D`` it records, per cell, which of the three
-the backtrace will take (one byte per cell: a quarter of an int32 matrix). The kernels are
-compiled for one explicit signature when this module is imported, and the machine code is cached
-in ``__pycache__`` (``cache=True``), so only the first import on a machine pays the compile time.
+:func:`solve` (tunnel costs) and :func:`solve_unit` (unit costs) each do a whole plan in one
+call: the goal as given, the reversed goal (it wins only when strictly cheaper), the refill of the
+reversed goal when it wins, and the backtrace, with the tie rule of :mod:`polyroute.routing.dp`
+(diagonal, then remove, then insert).
+
+* :func:`fill` computes the ``D`` of :func:`polyroute.routing.dp.python_dp` in its ``E`` form
+  (see there) and keeps, instead of ``D``, one byte per cell: the choice the backtrace will make
+  there (a quarter of an int32 matrix). The reversed goal is filled cost-only, bounded by the
+  forward cost.
+* :func:`bits_fill` is :func:`polyroute.routing.dp.bitparallel` on 64-bit words.
+
+Every kernel has one explicit signature, so it is compiled when this module is imported, and
+``cache=True`` keeps the machine code in ``__pycache__``: only the first import on a machine (or
+after this file changes) compiles; later processes load the cache.
 """
 
 from __future__ import annotations

@@ -1,26 +1,30 @@
 """Dynamic programmes for the routing edit distance, and their backtraces.
 
-Three kernels compute the same matrix ``D`` (``D[i][j]`` is the cheapest way to turn the first
-``i`` current elements into the first ``j`` goal elements), chosen by :mod:`polyroute.routing.plan`:
+Every kernel computes the same matrix ``D`` (``D[i][j]`` is the cheapest way to turn the first
+``i`` current elements into the first ``j`` goal elements) and applies the same backtrace rule;
+:mod:`polyroute.routing.plan` chooses among them:
 
-* :func:`bitparallel` -- unit costs (no tunnel away from the ends): Hyyrö's bit-parallel
-  Levenshtein on Python ints, one column of ``D`` per goal element in a few big-int operations.
-  The match predicate is a bit mask per column, so the outside rule costs nothing extra. The
-  column deltas ``(VP, VN)`` are kept, which is ``2 * n * m`` bits, and ``D[i][j]`` is recovered by
-  popcounts during the backtrace.
-* :func:`python_dp` -- tunnel costs, small inputs: a tight loop over Python lists (numpy's
-  per-call overhead dominates below a few thousand cells).
-* :func:`numpy_dp` -- tunnel costs, large inputs: one numpy pass per row. The dependency on the
-  left neighbour, ``D[i][j] = min(A[j], D[i][j-1] + ins[j])``, is solved in closed form with the
-  prefix sums ``C`` of the insertion costs: ``D[i][j] = C[j] + min_{k<=j}(A[k] - C[k])``, one
-  ``np.minimum.accumulate``.
+* up to ``PYTHON_MAX_CELLS`` cells, pure Python, so that tiny plans never load numba:
 
-Backtrace rule (identical for every kernel, since it only reads ``D``): walking back from
-``(n, m)``, take the diagonal (keep or replace) when it is optimal, else remove (up), else insert
-(left). Read forwards, removals and insertions therefore come as early as the optimum allows:
-``[1, 2] -> [3]`` is "remove 1, replace 2 by 3", not "replace 1 by 3, remove 2".
+  * :func:`bitparallel` / :func:`bitparallel_pair` -- unit costs (no tunnel away from the ends):
+    Hyyrö's bit-parallel Levenshtein on Python ints, one column of ``D`` per goal element in a
+    few int operations; the pair runs the goal and the reversed goal on two lanes of one int.
+    The match predicate is a bit mask per column, so the outside rule costs nothing extra. The
+    column deltas ``(VP, VN)`` are kept (``2 * n * m`` bits) and ``D[i][j]`` is recovered by
+    popcounts during the backtrace.
+  * :func:`python_dp` -- tunnel costs: a tight loop over Python lists.
 
-With ``bound`` given, :func:`python_dp` and :func:`numpy_dp` give up (return ``None``) as soon as
+* above it, the compiled kernels of :mod:`polyroute.routing.compiled` (numba), reached through
+  :func:`compiled_unit_plan` (the same bit-parallel algorithm on 64-bit words) and
+  :func:`compiled_plan` (the general-cost DP); each does both orientations and the backtrace in
+  one call.
+
+Backtrace rule: walking back from ``(n, m)``, take the diagonal (keep or replace) when it is
+optimal, else remove (up), else insert (left). Read forwards, removals and insertions therefore
+come as early as the optimum allows: ``[1, 2] -> [3]`` is "remove 1, replace 2 by 3", not
+"replace 1 by 3, remove 2".
+
+With ``bound`` given, :func:`python_dp` (and the compiled general-cost fill) give up as soon as
 the final cost cannot be below ``bound``: every path through row ``i`` at column ``j`` still needs
 ``|(n - i) - (m - j)|`` unit-or-dearer insertions or removals.
 """

@@ -16,8 +16,11 @@ from polyroute.sequences import OUTSIDE, as_vertex_sequence, reduce_slack
 
 Op = Literal["keep", "replace", "remove", "insert"]
 
-#: Up to this many DP cells (``(n + 1) * (m + 1)``) tunnel costs use the pure-Python kernel, above
-#: it the compiled one (:mod:`polyroute.routing.compiled`, which loads numba).
+#: Up to this many DP cells (``(n + 1) * (m + 1)``, about 7 x 7) the pure-Python kernels are used,
+#: above it the compiled ones (:mod:`polyroute.routing.compiled`, which load numba). Per call the
+#: compiled kernels are faster from about 4 x 4 on, but below 64 cells the pure-Python plan takes
+#: under ~60 us, and a process that only makes such plans is spared numba's one-off import and
+#: cache load (about 0.6 s, see docs/routing.md).
 PYTHON_MAX_CELLS = 64
 
 
