@@ -29,8 +29,10 @@ def main() -> None:
     args = parser.parse_args()
     print(describe())
     print()
-    print(f"{'scene':<12} {'backend':<8} {'cells':>6} {'cold s':>9} {'cached ms':>10} "
-          f"{'graph ms':>9} {'cold/cached':>12}")
+    print(
+        f"{'scene':<12} {'backend':<8} {'cells':>6} {'cold s':>9} {'cached ms':>10} "
+        f"{'graph ms':>9} {'cold/cached':>12}"
+    )
     for name in available_scenes():
         scene = load_scene(name)
         for backend in args.backends.split(","):
@@ -50,8 +52,10 @@ def main() -> None:
             build_graph(d, scene)
             graph_ms = (time.perf_counter() - t) * 1e3
             c, w = statistics.median(cold), statistics.median(cached)
-            print(f"{name:<12} {backend:<8} {len(d.cells):>6} {c:>9.3f} {w * 1e3:>10.2f} "
-                  f"{graph_ms:>9.1f} {c / w:>12.0f}")
+            print(
+                f"{name:<12} {backend:<8} {len(d.cells):>6} {c:>9.3f} {w * 1e3:>10.2f} "
+                f"{graph_ms:>9.1f} {c / w:>12.0f}"
+            )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ import statistics
 import sys
 import tempfile
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -58,12 +59,16 @@ def main() -> None:
         points, _ = resample(polyline, length / (n - 1))
         options = {m: EncodeOptions(spacing_m=length / (n - 1), method=m) for m in ("grid", "fcl")}
         repeats = 50 if n <= 1000 else 10
-        grid = median_time(lambda: encode(points, graph, options=options["grid"]), repeats)
-        fcl = median_time(lambda: encode(points, graph, options=options["fcl"]), max(repeats // 5, 3))
+        grid = median_time(partial(encode, points, graph, options=options["grid"]), repeats)
+        fcl = median_time(
+            partial(encode, points, graph, options=options["fcl"]), max(repeats // 5, 3)
+        )
         growth = "" if previous is None else f"   x{grid / previous:.1f} for x10 points"
         previous = grid
-        print(f"{n:>7} {grid * 1e3:>9.3f} {fcl * 1e3:>9.3f} {fcl / grid:>9.1f} "
-              f"{grid / n * 1e6:>14.2f}{growth}")
+        print(
+            f"{n:>7} {grid * 1e3:>9.3f} {fcl * 1e3:>9.3f} {fcl / grid:>9.1f} "
+            f"{grid / n * 1e6:>14.2f}{growth}"
+        )
     print()
     cur = read_cable(scene.folder / "cables" / "current.csv")
     goal = encode(read_cable(scene.folder / "cables" / "goal.csv"), graph)
@@ -77,8 +82,10 @@ def main() -> None:
     simple = encode(cable_through_walk(graph, walk), graph)
     for label, target in (("bundled goal (tunnel move)", goal), ("goal without tunnels", simple)):
         times = [next_action(cur500, target, graph).time_s for _ in range(200)]
-        print(f"next_action, 500-point cable, {label}: median {statistics.median(times) * 1e3:.3f}"
-              f" ms, p95 {np.percentile(times, 95) * 1e3:.3f} ms")
+        print(
+            f"next_action, 500-point cable, {label}: median {statistics.median(times) * 1e3:.3f}"
+            f" ms, p95 {np.percentile(times, 95) * 1e3:.3f} ms"
+        )
 
 
 if __name__ == "__main__":

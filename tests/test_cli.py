@@ -38,8 +38,16 @@ def test_encode_json(capsys):
 
 def test_route_json_with_robot(capsys):
     code = main(
-        ["route", "nist_board", f"{CABLES}/current.csv", f"{CABLES}/goal.csv", "--json",
-         "--robot", "ur3", "--quiet"]
+        [
+            "route",
+            "nist_board",
+            f"{CABLES}/current.csv",
+            f"{CABLES}/goal.csv",
+            "--json",
+            "--robot",
+            "ur3",
+            "--quiet",
+        ]
     )
     assert code == 0
     doc = json.loads(capsys.readouterr().out)

@@ -39,7 +39,9 @@ def test_cell_volumes_add_up_to_free_volume(corpus, name):
 @pytest.mark.parametrize("name", SCENES)
 def test_no_cell_straddles_a_fixture(corpus, name):
     loaded = corpus[name]
-    overlaps = fixture_overlap_volumes(loaded.decomposition.cells, loaded.scene.fixture_meshes_world())
+    overlaps = fixture_overlap_volumes(
+        loaded.decomposition.cells, loaded.scene.fixture_meshes_world()
+    )
     assert overlaps.max() <= TOL.fixture_overlap_m3
 
 
@@ -63,3 +65,48 @@ def test_graph_is_connected_and_reaches_the_outside(corpus, name):
         if u >= 0:  # the portal centre lies on both cells
             for w in (u, v):
                 assert g.cells[w].signed_distance_bound(portal.centre_m[None])[0] <= TOL.plane_m
+
+
+def _upward_crossings(mesh, points_board: np.ndarray) -> np.ndarray:
+    """(points, triangles) mask: the upward vertical ray from the point crosses the triangle."""
+    a, b, c = (mesh.triangles[:, k] for k in range(3))
+    e1, e2 = (b - a)[:, :2], (c - a)[:, :2]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    keep = np.abs(det) > 1e-15  # triangles seen edge-on from above cross no vertical ray
+    a, b, c, e1, e2, det = a[keep], b[keep], c[keep], e1[keep], e2[keep], det[keep]
+    d = points_board[:, None, :2] - a[None, :, :2]
+    u = (d[..., 0] * e2[:, 1] - d[..., 1] * e2[:, 0]) / det
+    w = (e1[:, 0] * d[..., 1] - e1[:, 1] * d[..., 0]) / det
+    z = a[:, 2] + u * (b[:, 2] - a[:, 2]) + w * (c[:, 2] - a[:, 2])
+    return (u >= 0) & (w >= 0) & (u + w <= 1) & (z > points_board[:, None, 2])
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_tunnel_cells_are_exactly_the_space_under_tunnel_fixtures(corpus, name):
+    """A free point lies in a tunnel cell iff a tunnel fixture is straight above it.
+
+    Ground truth by ray casting against the fixture meshes themselves, independent of the
+    convex pieces both backends work from; points within 0.1 mm of a cell face are left out.
+    """
+    loaded = corpus[name]
+    scene = loaded.scene
+    lo, hi = scene.work_bounds_board
+    points_board = np.random.default_rng(2).uniform(lo, hi, size=(6000, 3))
+    T = scene.T_world_board
+    points_world = points_board @ T[:3, :3].T + T[:3, 3]
+    in_fixture = np.zeros(len(points_board), dtype=bool)
+    under_tunnel = np.zeros(len(points_board), dtype=bool)
+    for fixture in scene.fixtures:
+        crossings = _upward_crossings(fixture.mesh_board, points_board)
+        in_fixture |= crossings.sum(axis=1) % 2 == 1
+        if fixture.tunnel:
+            under_tunnel |= crossings.any(axis=1)
+    checked = 0
+    for cell in loaded.decomposition.cells:
+        inside = (cell.signed_distance_bound(points_world) < -1e-4) & ~in_fixture
+        checked += int(inside.sum())
+        wrong = np.count_nonzero(inside & (under_tunnel != cell.is_tunnel))
+        assert wrong == 0, f"{cell.label}: {wrong} of {inside.sum()} points disagree"
+    assert checked > 0.9 * len(points_board) * 0.5  # most of the free space was checked
+    if scene.tunnel_fixtures:
+        assert under_tunnel[~in_fixture].any()

@@ -18,10 +18,21 @@ def post_scene(x_m: float = 0.0) -> object:
             "board": {"size_m": [0.1, 0.1]},
             "work_volume": {"height_m": 0.04},
             "fixtures": [
-                {"type": "post", "name": "p", "position_m": [x_m, 0.0, 0.0],
-                 "diameter_m": 0.01, "height_m": 0.04},
-                {"type": "bridge", "name": "b", "position_m": [0.0, 0.03, 0.0],
-                 "span_m": 0.03, "height_m": 0.015, "depth_m": 0.015},
+                {
+                    "type": "post",
+                    "name": "p",
+                    "position_m": [x_m, 0.0, 0.0],
+                    "diameter_m": 0.01,
+                    "height_m": 0.04,
+                },
+                {
+                    "type": "bridge",
+                    "name": "b",
+                    "position_m": [0.0, 0.03, 0.0],
+                    "span_m": 0.03,
+                    "height_m": 0.015,
+                    "depth_m": 0.015,
+                },
             ],
         }
     )
@@ -113,7 +124,8 @@ def test_mesh_fixture_is_split_by_coacd(loaded_scenes):
     assert len(pieces) >= 3  # an L-shaped channel is not one convex piece
     tunnel_cells = [k for k in loaded.graph.tunnel_vertices]
     inside_l = [
-        k for k in tunnel_cells
+        k
+        for k in tunnel_cells
         if loaded.scene.fixture("l_tunnel").mesh_board.bounds[0][0] - 1e-3
         <= loaded.graph.cells[k].centroid_m[0]
         <= loaded.scene.fixture("l_tunnel").mesh_board.bounds[1][0] + 1e-3

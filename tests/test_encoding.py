@@ -17,7 +17,9 @@ from polyroute.sequences import reduce_slack
 from conftest import rigid_transforms
 
 SETTINGS = settings(
-    max_examples=60, deadline=None, derandomize=True,
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
 R = 0.003  # cable centre height on the board [m]
@@ -126,9 +128,16 @@ def test_grid_and_fcl_locators_agree(nist):
     assert np.array_equal(grid, fcl)
     brute = np.array(
         [
-            -1 if not (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1])
-            else int(np.argmin([c.signed_distance_bound(np.minimum(p, [9, 9, hi[2] - 1e-9])[None])[0]
-                                for c in nist.graph.cells]))
+            -1
+            if not (lo[0] <= p[0] <= hi[0] and lo[1] <= p[1] <= hi[1])
+            else int(
+                np.argmin(
+                    [
+                        c.signed_distance_bound(np.minimum(p, [9, 9, hi[2] - 1e-9])[None])[0]
+                        for c in nist.graph.cells
+                    ]
+                )
+            )
             for p in points
         ]
     )
@@ -171,7 +180,9 @@ def test_read_cable_formats(tmp_path, nist):
     pts = np.array([[-0.3, 0.15, R], [0.0, 0.16, R], [0.3, 0.15, R]])
     np.save(tmp_path / "c.npy", pts)
     (tmp_path / "c.json").write_text(json.dumps({"points": pts.tolist()}))
-    (tmp_path / "c.csv").write_text("# comment\nx,y,z\n" + "\n".join(",".join(map(str, p)) for p in pts))
+    (tmp_path / "c.csv").write_text(
+        "# comment\nx,y,z\n" + "\n".join(",".join(map(str, p)) for p in pts)
+    )
     for name in ("c.npy", "c.json", "c.csv"):
         assert np.allclose(read_cable(tmp_path / name), pts)
     (tmp_path / "bad.csv").write_text("1,2\n3,4\n")

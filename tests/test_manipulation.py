@@ -13,7 +13,9 @@ from polyroute.manipulation import manipulation_plan, next_action
 from polyroute.routing import plan_route
 
 SETTINGS = settings(
-    max_examples=40, deadline=None, derandomize=True,
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
 
@@ -49,8 +51,10 @@ def test_steps_realise_the_edit_plan(nist, seed, with_goal_points):
         assert step.kind == action.op != "keep"
         if step.phase in ("move", "tunnel_move") and action.op in ("replace", "insert"):
             if step.place.source == "goal cable":
-                assert np.any(np.all(np.isclose(goal.samples_m, step.place.position_m), axis=1)) \
+                assert (
+                    np.any(np.all(np.isclose(goal.samples_m, step.place.position_m), axis=1))
                     or edit.reversed
+                )
             if step.place.source in ("cell", "goal cable") and step.place.vertex >= 0:
                 assert locate(step.place.position_m[None])[0] == action.vertex_to
         for fixed in (step.fixed_before, step.fixed_after):

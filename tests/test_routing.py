@@ -16,8 +16,6 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-import routing_reference as ref  # noqa: E402
-
 from polyroute.errors import PolyrouteError, RoutingError  # noqa: E402
 from polyroute.routing import (  # noqa: E402
     EditAction,
@@ -29,6 +27,8 @@ from polyroute.routing import (  # noqa: E402
     tunnel_extra,
 )
 from polyroute.routing.cost import Problem  # noqa: E402
+
+import routing_reference as ref  # noqa: E402
 
 FIGURE5 = (-1, 1, 27, 28, 11, 4, 1, 6, 4, 15, 6, 9, -1)
 

@@ -47,10 +47,14 @@ def test_unknown_scene_lists_valid_names():
         (minimal(type="post", position_m=[0, 0, 0], diameter_m=0.01, height_m=0.2), "outside"),
         (minimal(type="post", position_m=[0.5, 0, 0], diameter_m=0.01, height_m=0.02), "outside"),
         (minimal(type="box", position_m=[0, 0, 0], size_m=[0.1, 0.1]), "3 entries"),
-        (minimal(type="post", position_m=[0, 0, 0], diameter_m=0.01, height_m=0.02, tunnel=1),
-         "true or false"),
-        (minimal(type="post", position_m=[0, 0, 0], diameter_m=0.01, height_m=0.02, hue=3),
-         "unknown key"),
+        (
+            minimal(type="post", position_m=[0, 0, 0], diameter_m=0.01, height_m=0.02, tunnel=1),
+            "true or false",
+        ),
+        (
+            minimal(type="post", position_m=[0, 0, 0], diameter_m=0.01, height_m=0.02, hue=3),
+            "unknown key",
+        ),
         (minimal(type="mesh", position_m=[0, 0, 0], file="missing.stl"), "does not exist"),
         (minimal(type="mesh", position_m=[0, 0, 0], file="x.step"), "unsupported type"),
     ],
@@ -79,7 +83,7 @@ def test_mesh_fixture_files(tmp_path):
     box.apply_translation((0, 0, 0.01))
     box.export(tmp_path / "block.stl")
     (tmp_path / "scene.toml").write_text(
-        '[board]\nsize_m = [0.2, 0.2]\n[work_volume]\nheight_m = 0.05\n'
+        "[board]\nsize_m = [0.2, 0.2]\n[work_volume]\nheight_m = 0.05\n"
         '[[fixtures]]\ntype = "mesh"\nfile = "block.stl"\nposition_m = [0.05, 0.0, 0.0]\n'
     )
     scene = load_scene(tmp_path)

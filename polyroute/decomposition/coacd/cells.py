@@ -1,20 +1,19 @@
-"""Cells from refined pieces: tunnel flags by vertical rays, tunnel-boundary cuts, merging."""
+"""Cells from refined pieces: tunnel flags by footprint overlaps, tunnel-boundary cuts, merging."""
 
 from __future__ import annotations
 
 from typing import Any
 
 import numpy as np
+import shapely
 from scipy.spatial import ConvexHull, QhullError
+from shapely.geometry import MultiPoint
 
 from polyroute.decomposition.base import ConvexCell
 from polyroute.decomposition.coacd.pieces import NOISE_VOLUME_M3, Piece, Space, corners
 
-
-def samples(vertices: np.ndarray) -> np.ndarray:
-    """The centroid of ``vertices`` and every vertex pulled 10% towards it."""
-    centroid = vertices.mean(axis=0)
-    return np.vstack([centroid, centroid + 0.9 * (vertices - centroid)])
+#: Footprint areas below this are numerical noise [m^2] (0.1 mm x 0.1 mm).
+FOOTPRINT_AREA_TOL_M2 = 1e-8
 
 
 def ray_hits(points: np.ndarray, pieces: list[ConvexCell]) -> np.ndarray:
@@ -34,12 +33,60 @@ def ray_hits(points: np.ndarray, pieces: list[ConvexCell]) -> np.ndarray:
     return hits
 
 
+def footprint(vertices: np.ndarray) -> shapely.Geometry:
+    """The convex footprint (projection on the board plane) of a point set."""
+    return MultiPoint(np.asarray(vertices)[:, :2]).convex_hull
+
+
+def _column_midpoint(vertices: np.ndarray, x_m: float, y_m: float) -> np.ndarray | None:
+    """The middle of the convex hull of ``vertices`` on the vertical line at ``(x_m, y_m)``."""
+    try:
+        equations = ConvexHull(vertices).equations
+    except (QhullError, ValueError):
+        return None
+    normal_z = equations[:, 2]
+    value = equations[:, 0] * x_m + equations[:, 1] * y_m + equations[:, 3]
+    up, down = normal_z > 1e-12, normal_z < -1e-12
+    z_hi = np.min(-value[up] / normal_z[up]) if up.any() else np.inf
+    z_lo = np.max(-value[down] / normal_z[down]) if down.any() else -np.inf
+    if not np.isfinite(z_hi) or not np.isfinite(z_lo) or z_hi < z_lo:
+        return None
+    return np.array([x_m, y_m, 0.5 * (z_lo + z_hi)])
+
+
+def under_tunnel(vertices: np.ndarray, pieces: list[ConvexCell]) -> tuple[float, float, list[int]]:
+    """How much of a convex piece's footprint has a tunnel piece above it.
+
+    A convex piece that overlaps no fixture lies wholly below or wholly above a convex tunnel
+    piece where their footprints overlap, so one column test per overlap decides which.
+
+    Returns:
+        ``(area_under_m2, area_total_m2, indices)``: the footprint area under tunnel pieces, the
+        whole footprint area, and the tunnel pieces that are above part of it.
+    """
+    own = footprint(vertices)
+    total = float(own.area)
+    if not pieces or total <= 0.0:
+        return 0.0, total, []
+    covering, indices = [], []
+    for k, piece in enumerate(pieces):
+        overlap = own.intersection(footprint(piece.vertices_m))
+        if overlap.area <= FOOTPRINT_AREA_TOL_M2:
+            continue
+        anchor = overlap.representative_point()
+        midpoint = _column_midpoint(vertices, anchor.x, anchor.y)
+        if midpoint is not None and ray_hits(midpoint[None, :], [piece])[0, 0]:
+            covering.append(overlap)
+            indices.append(k)
+    if not covering:
+        return 0.0, total, []
+    return float(shapely.unary_union(covering).area), total, indices
+
+
 def is_tunnel(vertices: np.ndarray, pieces: list[ConvexCell]) -> bool:
-    """The centroid's ray, or most sample rays, pass through one of ``pieces``."""
-    if not pieces:
-        return False
-    hits = ray_hits(samples(vertices), pieces).any(axis=1)
-    return bool(hits[0] or hits.mean() > 0.5)
+    """More than half of the piece's footprint lies under tunnel pieces."""
+    under_m2, total_m2, _ = under_tunnel(vertices, pieces)
+    return total_m2 > 0.0 and under_m2 > 0.5 * total_m2
 
 
 def split_tunnel_boundaries(
@@ -63,11 +110,11 @@ def split_tunnel_boundaries(
         if len(vertices) < 4 or not tunnel_pieces:
             done.append((piece, solid))
             continue
-        hits = ray_hits(samples(vertices), tunnel_pieces)
-        if hits.any(axis=1).all() or not hits.any():
+        under_m2, total_m2, covering = under_tunnel(vertices, tunnel_pieces)
+        if under_m2 <= FOOTPRINT_AREA_TOL_M2 or total_m2 - under_m2 <= FOOTPRINT_AREA_TOL_M2:
             done.append((piece, solid))
             continue
-        plane = _vertical_plane(vertices, [tunnel_pieces[k] for k in np.nonzero(hits.any(0))[0]])
+        plane = _vertical_plane(vertices, [tunnel_pieces[k] for k in covering])
         if plane is None:
             mixed += 1
             done.append((piece, solid))
