@@ -399,19 +399,25 @@ def _expand(
     head = i_ref <= (n - 1) - i_ref
     order = list(range(k_total)) if head else [n - 1 - t for t in range(k_total)]
     order = [min(max(o, 0), n - 1) for o in order]
-    staging_vertex = current.vertices[min(max(i_ref - 1 if head else i_ref + 1, 0), n - 1)]
-    staging = (
-        PlacePoint(graph.outside_point(), None, OUTSIDE, "outside")
-        if staging_vertex == OUTSIDE or graph.is_tunnel(staging_vertex)
-        else PlacePoint(
-            graph.representative_point(staging_vertex, height_m=places.height_m),
-            None,
-            staging_vertex,
-            "cell",
-        )
+    tunnel_vertex = (
+        action.vertex_from
+        if action.vertex_from is not None and graph.is_tunnel(action.vertex_from)
+        else action.vertex_to
+    )
+    end_sample = current.spans[order[-1]][0] if head else current.spans[order[-1]][1] - 1
+    staging_vertex = _staging_vertex(
+        graph,
+        current.vertices[min(max(i_ref - 1 if head else i_ref + 1, 0), n - 1)],
+        tunnel_vertex,
+        current.samples_m[end_sample],
+    )
+    staging = PlacePoint(
+        graph.representative_point(staging_vertex, height_m=places.height_m),
+        None,
+        staging_vertex,
+        "cell",
     )
     # the freed end lies at the staging point: the tunnel move and the restores pick it there
-    end_sample = current.spans[order[-1]][0] if head else current.spans[order[-1]][1] - 1
     gathered = CablePoint(
         position_m=staging.position_m,
         arc_length_m=float(current.arc_length_m[end_sample]),
@@ -450,6 +456,38 @@ def _expand(
             )
         )
     return out
+
+
+def _staging_vertex(
+    graph: SpatialGraph, preferred: int, tunnel_vertex: int | None, end_m: np.ndarray
+) -> int:
+    """The on-board cell where a freed cable end is laid by the tunnel, reachable from above.
+
+    ``preferred`` (the element next to the tunnel element on the freed end's side) when a
+    gripper can reach it, else the reachable cell nearest the tunnel in the graph (hops, then
+    distance from the cable end ``end_m``).
+    """
+    mask = graph.graspable_mask
+    if mask[preferred + 1]:
+        return preferred
+    start = tunnel_vertex if tunnel_vertex is not None and tunnel_vertex >= 0 else preferred
+    frontier, seen = [start], {start}
+    while frontier:
+        ring = sorted(
+            {w for v in frontier for w in graph.neighbors(v) if w not in seen and w != OUTSIDE}
+        )
+        reachable = [w for w in ring if w >= 0 and mask[w + 1]]
+        if reachable:
+            return min(
+                reachable,
+                key=lambda w: float(np.linalg.norm(graph.representative_point(w) - end_m)),
+            )
+        seen.update(ring)
+        frontier = ring
+    raise ManipulationError(
+        f"no cell reachable from above is connected to tunnel vertex {tunnel_vertex}; "
+        "the freed cable end has nowhere to lie"
+    )
 
 
 def _extra(k: int | None, length: int, vertex: int | None, graph: SpatialGraph) -> int:

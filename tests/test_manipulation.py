@@ -47,6 +47,8 @@ def test_steps_realise_the_edit_plan(nist, seed, with_goal_points):
         assert np.isclose(np.linalg.norm(step.pick.tangent), 1.0)
         if step.phase in ("move", "free_end"):  # picked where the cable lies
             assert np.allclose(step.pick.position_m, current.samples_m[step.pick.sample])
+        if step.phase == "free_end":  # the freed end is laid on the board, within reach
+            assert step.place.vertex >= 0 and not g.is_tunnel(step.place.vertex)
         action = edit.actions[step.action_index]
         assert step.kind == action.op != "keep"
         if step.phase in ("move", "tunnel_move") and action.op in ("replace", "insert"):
