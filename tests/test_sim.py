@@ -75,6 +75,29 @@ def test_pick_and_place_moves_the_picked_point_near_the_place_point(sim):
     assert result.at_rest
 
 
+def test_a_hold_keeps_the_held_point_still(sim):
+    place = np.array([0.06, -0.13, 0.003])
+    moved = {}
+    for hold in (False, True):
+        sim.reset(OPEN_CABLE)
+        points = sim.cable_points()
+        sim.pick_and_place(points[22], place, hold_m=[points[10]] if hold else [])
+        moved[hold] = float(np.linalg.norm(sim.cable_points()[10] - points[10]))
+    # without a helper the point is dragged along; held, it stays within a few mm
+    assert moved[True] < 0.003
+    assert moved[False] > 0.01
+    with pytest.raises(SimulationError, match="hold"):
+        sim.pick_and_place(points[8], place, hold_m=[points[0]] * 3)
+
+
+def test_a_hold_the_move_cannot_respect_is_left_out(sim):
+    sim.reset(OPEN_CABLE)
+    points = sim.cable_points()
+    far = np.array([0.15, 0.15, 0.003])  # farther from the hold than the cable between them
+    result = sim.pick_and_place(points[8], far, hold_m=[points[10]])
+    assert result.at_rest and np.isfinite(sim.cable_points()).all()
+
+
 def test_a_tunnel_place_slides_the_cable_under_the_bridge(board, sim):
     _, graph = board
     sim.reset(OPEN_CABLE)

@@ -62,6 +62,11 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--workers", type=int, default=None, help="local worker processes (default: CPU count)"
     )
+    parser.add_argument(
+        "--holds",
+        action="store_true",
+        help="helper grippers hold the fixed points (the kept elements next to each pick)",
+    )
     parser.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler")
     parser.add_argument(
         "--out", type=Path, default=None, help="study folder (default: study-SCENE-sSEED)"
@@ -91,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         tunnel_costs=tuple(dict.fromkeys(args.tunnel_costs)),
         max_actions=args.max_actions,
         cable=cable,
+        hold_fixed_points=args.holds,
         cache_dir=None if args.cache_dir is None else str(args.cache_dir),
     )
     out = args.out or Path(f"study-{Path(args.scene).stem}-s{args.seed}")

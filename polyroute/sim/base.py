@@ -9,6 +9,7 @@ what the encoder reads. Another engine plugs in by implementing this protocol.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -133,6 +134,7 @@ class CableSimulator(Protocol):
         place_m: np.ndarray,
         *,
         place_tangent: np.ndarray | None = None,
+        hold_m: Sequence[np.ndarray] = (),
     ) -> SimResult:
         """Grasp at ``pick_m``, carry the grasped point to ``place_m``, release, settle.
 
@@ -142,6 +144,9 @@ class CableSimulator(Protocol):
             place_m: (3,) world point where the grasped point is put down [m].
             place_tangent: (3,) direction the grasped segment should lie along at the place
                 point, or ``None`` to keep its heading.
+            hold_m: world points where helper grippers hold the cable still during the move
+                (the step's fixed points); engines may cap their number and skip holds the
+                move cannot respect.
         """
         ...
 

@@ -38,6 +38,12 @@ from polyroute.transforms import inverse, transform_points
 _REST_CHECK_STEPS = 10
 
 
+#: Helper grippers that can hold the cable still during a pick and place.
+MAX_HOLDS = 2
+#: A hold is used only while the gripper stays within this fraction of the cable between them.
+HOLD_REACH = 0.97
+
+
 class MujocoCableSimulator:
     """A :class:`~polyroute.sim.base.CableSimulator` on MuJoCo.
 
@@ -140,16 +146,25 @@ class MujocoCableSimulator:
         place_m: np.ndarray,
         *,
         place_tangent: np.ndarray | None = None,
+        hold_m: Sequence[np.ndarray] = (),
     ) -> SimResult:
         """Grasp the segment nearest ``pick_m``, carry it to ``place_m``, release, settle.
 
+        ``hold_m``: up to :data:`MAX_HOLDS` points where helper grippers hold the cable still
+        during the move (the paper's second and third arm on the fixed points); a hold on or
+        next to the grasped segment is left out.
+
         Raises:
-            SimulationError: no cable yet, malformed points, or the simulation became unstable.
+            SimulationError: no cable yet, malformed points, too many holds, or the simulation
+                became unstable.
         """
         self._require_cable()
         start = time.perf_counter()
         pick = _point(pick_m, "pick_m")
         place = _point(place_m, "place_m")
+        holds = [_point(h, "hold_m") for h in hold_m]
+        if len(holds) > MAX_HOLDS:
+            raise SimulationError(f"at most {MAX_HOLDS} hold points, got {len(holds)}")
         model, data = self._model, self._data
         t0 = float(data.time)
         k, offset, pick_error = self._nearest_segment(pick)
@@ -163,6 +178,7 @@ class MujocoCableSimulator:
         data.eq_active[k] = 1
         tangent = None if place_tangent is None else np.asarray(place_tangent, float).reshape(3)
         waypoints, turn_leg = self._trajectory(grasp, place, pick, tangent)
+        held_welds = self._hold(holds, k, offset, waypoints)
         yaw = self._yaw_change(body, place_tangent)
         self._follow(waypoints, turn_leg, quat0, yaw)
         self.settle(max_time_s=self.options.hold_max_s)  # held still until the cable rests
@@ -170,6 +186,8 @@ class MujocoCableSimulator:
         held = np.array(data.xpos[body]) + offset * axis
         place_error = float(np.linalg.norm(held - waypoints[-1]))
         data.eq_active[k] = 0
+        for weld in held_welds:
+            data.eq_active[weld] = 0
         settled = self.settle()
         self._check_stable()
         return SimResult(
@@ -255,12 +273,15 @@ class MujocoCableSimulator:
                 f'<geom type="capsule" fromto="{-seg / 2:.7g} 0 0 {seg / 2:.7g} 0 0" '
                 f'size="{r:.7g}" class="cable"/>{body}</body>'
             )
+        # welds: gripper-seg0..n-1, then hold0-seg0..n-1, hold1-seg0..n-1 (see _hold)
         welds = "".join(
-            f'<weld body1="gripper" body2="seg{k}" active="false" relpose="0 0 0 1 0 0 0" '
+            f'<weld body1="{hand}" body2="seg{k}" active="false" relpose="0 0 0 1 0 0 0" '
             f'solref="{2 * o.timestep_s:.6g} 1" solimp="0.95 0.99 0.001" '
             f'torquescale="{o.grasp_torquescale}"/>'
+            for hand in ("gripper", *(f"hold{h}" for h in range(MAX_HOLDS)))
             for k in range(n)
         )
+        hold_bodies = "".join(f'<body name="hold{h}" mocap="true"/>' for h in range(MAX_HOLDS))
         return f"""<mujoco model="polyroute-cable">
   <option timestep="{o.timestep_s}" integrator="implicitfast" cone="elliptic"
           iterations="{o.solver_iterations}" ls_iterations="{max(o.solver_iterations // 2, 1)}"
@@ -280,7 +301,7 @@ class MujocoCableSimulator:
       <geom name="board" type="plane" size="2 2 0.1" class="fixture"/>
     </body>
     {"".join(geoms)}
-    <body name="gripper" mocap="true"/>
+    <body name="gripper" mocap="true"/>{hold_bodies}
     {body}
   </worldbody>
   <equality>{welds}</equality>
@@ -304,6 +325,39 @@ class MujocoCableSimulator:
         self._length_m = key
 
     # -- gripper ------------------------------------------------------------------------------
+
+    def _hold(
+        self, holds: list[np.ndarray], grasped: int, grasp_offset: float, waypoints: np.ndarray
+    ) -> list[int]:
+        """Weld the segments nearest ``holds`` where they are; returns the active weld indices.
+
+        A hold is left out when it is on or next to the grasped segment, or when the cable
+        between it and the gripper is shorter than :data:`HOLD_REACH` times the farthest the
+        gripper gets from it along ``waypoints`` (the helper would have to let the cable slide).
+        """
+        data, model, n = self._data, self._model, self._cable.segments
+        seg = self.segment_length_m
+        active: list[int] = []
+        taken = {grasped - 1, grasped, grasped + 1}
+        for h, point in enumerate(holds):
+            k, offset, _ = self._nearest_segment(point)
+            if k in taken:
+                continue
+            body = int(self._body_ids[k])
+            axis = np.array(data.xmat[body]).reshape(3, 3)[:, 0]
+            anchor = np.array(data.xpos[body]) + offset * axis
+            slack_m = abs((k * seg + offset) - (grasped * seg + grasp_offset))
+            reach_m = float(np.linalg.norm(waypoints - anchor, axis=1).max())
+            if reach_m > HOLD_REACH * slack_m:
+                continue
+            taken.add(k)
+            data.mocap_pos[1 + h] = anchor
+            data.mocap_quat[1 + h] = np.array(data.xquat[body])
+            weld = (1 + h) * n + k
+            model.eq_data[weld, 0:3] = (offset, 0.0, 0.0)
+            data.eq_active[weld] = 1
+            active.append(weld)
+        return active
 
     def _nearest_segment(self, pick: np.ndarray) -> tuple[int, float, float]:
         """Segment nearest ``pick``, the grasp offset from its centre along its axis, distance."""

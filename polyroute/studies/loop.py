@@ -178,7 +178,10 @@ def closed_loop(
                 pick = step.pick_m
                 if step.pick_end is not None:
                     pick = sim.cable_points()[0 if step.pick_end == "head" else -1]
-                result = sim.pick_and_place(pick, step.place_m, place_tangent=step.place_tangent)
+                holds = step.hold_m if options.hold_fixed_points else ()
+                result = sim.pick_and_place(
+                    pick, step.place_m, place_tangent=step.place_tangent, hold_m=holds
+                )
                 actions += 1
                 tunnel_steps += step.tunnel
                 step_sim += result.sim_time_s
@@ -189,6 +192,7 @@ def closed_loop(
                         "pick_m": np.round(pick, 5).tolist(),
                         "place_m": np.round(step.place_m, 5).tolist(),
                         "segment": result.picked_segment,
+                        "holds": len(holds),
                         "place_error_m": result.place_error_m,
                     }
                 )

@@ -27,6 +27,9 @@ class StudyOptions:
             200); 0 when the scene has no ``goals/`` folder.
         cable: cable model of the simulator.
         sim: simulator options.
+        hold_fixed_points: helper grippers hold the fixed points (the kept elements next to
+            the pick) still during each step of the ``modified`` and ``plain`` policies, as
+            the paper's second and third arm would (off by default: see docs/studies.md).
         backend: decomposition backend.
         cache_dir: decomposition cache folder (``None``: the default).
     """
@@ -41,6 +44,7 @@ class StudyOptions:
     hand_made_per_20: int = 3
     cable: CableParams = field(default_factory=CableParams)
     sim: SimOptions = field(default_factory=SimOptions)
+    hold_fixed_points: bool = False
     backend: str = "layered"
     cache_dir: str | None = None
 

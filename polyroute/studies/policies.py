@@ -17,7 +17,7 @@ needs them. One decision is one edit action and its elementary steps.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -53,6 +53,8 @@ class Step:
         tunnel: the step acts on a tunnel element.
         pick_end: ``"head"`` or ``"tail"`` to grasp that end of the cable as it lies when the
             step starts (``pick_m`` is then only where it was when planned), else ``None``.
+        hold_m: world points on the kept elements next to the pick (the manipulation stage's
+            fixed points) that helper grippers hold still during the step.
     """
 
     phase: str
@@ -62,6 +64,7 @@ class Step:
     place_tangent: np.ndarray | None
     tunnel: bool = False
     pick_end: str | None = None
+    hold_m: tuple[np.ndarray, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,6 +150,11 @@ def _first_action(
             place_m=np.array(s.place.position_m, dtype=float),
             place_tangent=None if s.place.tangent is None else np.array(s.place.tangent),
             tunnel=s.phase != "move",
+            hold_m=tuple(
+                np.array(f.position_m, dtype=float)
+                for f in (s.fixed_before, s.fixed_after)
+                if f is not None
+            ),
         )
         for s in manip.steps
     )
@@ -172,8 +180,13 @@ def _end_step(
     k = 0 if goal_first else len(goal.samples_m) - 1
     tangent = goal.tangent_at(k) * (-1.0 if plan.reversed else 1.0)
     end = "head" if head else "tail"
-    return Step(
-        step.phase, step.kind, np.array(pick), np.array(goal.samples_m[k]), tangent, False, end
+    return replace(
+        step,
+        pick_m=np.array(pick),
+        place_m=np.array(goal.samples_m[k]),
+        place_tangent=tangent,
+        tunnel=False,
+        pick_end=end,
     )
 
 
@@ -192,7 +205,7 @@ def _lead_end(step: Step, plan: EditPlan, index: int) -> Step:
         before = [a.i for a in plan.actions[:index] if a.i is not None]
         i_ref = min(before[-1] + 1 if before else 0, n - 1)
     end = "head" if i_ref <= (n - 1) - i_ref else "tail"
-    return Step(step.phase, step.kind, step.pick_m, step.place_m, step.place_tangent, True, end)
+    return replace(step, tunnel=True, pick_end=end)
 
 
 # -- plain Levenshtein -----------------------------------------------------------------------
