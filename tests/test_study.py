@@ -17,6 +17,8 @@ from polyroute.studies import StudyError, StudyOptions, read_records, run_study 
 from polyroute.studies import loop as loop_module  # noqa: E402
 from polyroute.studies.policies import plain_levenshtein_plan  # noqa: E402
 from polyroute.studies.records import TRIALS_FILE  # noqa: E402
+from polyroute.studies.report import main as report_main  # noqa: E402
+from polyroute.studies.report import summary_markdown  # noqa: E402
 from polyroute.studies.runner import (  # noqa: E402
     TrialSpec,
     closed_loop,
@@ -205,6 +207,40 @@ def test_cli_runs_a_small_study_end_to_end(cache, tmp_path, capsys):
     for plot in summary["plots"].values():
         assert (out / plot).stat().st_size > 1000
     assert len(read_records(out / TRIALS_FILE)) == 6
+    # the Markdown report has the paper's row and one row per variant in both tables
+    assert report_main([str(out)]) == 0
+    text = capsys.readouterr().out
+    assert text.count("| modified/paper |") == 2 and "| paper (Section V) | 200 |" in text
+    assert report_main([str(tmp_path / "missing")]) == 1
+    assert "cannot report" in capsys.readouterr().err
+
+
+def test_report_of_a_summary_matches_its_numbers():
+    row = {
+        "trials": 4,
+        "matched": 3,
+        "success_rate": 0.75,
+        "mean_actions_matched": 5.0,
+        "max_actions_matched": 7,
+        "mean_actions_all": 6.25,
+        "mean_start_distance": 4.0,
+        "mean_actions_per_start_distance": 1.25,
+        "route_time_median_s": 0.0002,
+        "route_time_p99_s": 0.0004,
+        "plan_time_median_s": 0.001,
+        "plan_time_p99_s": 0.002,
+        "gave_up": 1,
+        "failed": 0,
+        "failure_reasons": {},
+        "tunnel_steps": 2,
+        "failed_at_tunnel": 1,
+        "by_goal_kind": {"random": {"trials": 3, "matched": 2}},
+    }
+    text = summary_markdown({"variants": {"plain": row}, "command": "polyroute study x"})
+    assert "| plain | 4 | 3 | 75.0% | 5.00 | 7 | 6.25 | 4.00 | 1.25 | 0.200 | 0.400 |" in text
+    assert "| plain | 1 | 0 | - | 2 | 1 | 2 of 3 | - |" in text
+    with pytest.raises(StudyError, match="variants"):
+        summary_markdown({})
 
 
 def test_hand_made_goals_are_spread_over_the_trials():

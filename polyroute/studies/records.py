@@ -220,6 +220,10 @@ def summarize(records: Iterable[TrialRecord]) -> dict[str, dict[str, Any]]:
             "max_actions_matched": int(max(actions)) if actions else None,
             "mean_actions_all": float(np.mean([r.actions for r in group])),
             "mean_start_distance": _mean(r.start_distance for r in group),
+            "mean_start_distance_matched": _mean(r.start_distance for r in matched),
+            "mean_actions_per_start_distance": _mean(
+                r.actions / r.start_distance for r in matched if r.start_distance
+            ),
             "tunnel_steps": int(sum(r.tunnel_steps for r in group)),
             "failed_at_tunnel": int(sum(r.failed_at_tunnel for r in group)),
             "route_time_median_s": percentile(route, 50),
