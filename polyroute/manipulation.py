@@ -221,7 +221,10 @@ def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray
             [p.vertices_m[:, 2].max() for _, p in graph.fixture_pieces]
         )
     tops = graph.derived["piece_tops"]
-    values = (np.einsum("phk,nk->nph", planes[:, :, :3], points) + planes[:, :, 3]).max(axis=2)
+    n_pieces, n_planes = planes.shape[:2]
+    # one matrix product over all (piece, plane) rows: far cheaper than einsum at these sizes
+    values = (planes[:, :, :3].reshape(-1, 3) @ points.T).reshape(n_pieces, n_planes, -1)
+    values = (values + planes[:, :, 3:]).max(axis=1).T  # (points, pieces)
     beside = tops[None, :] > points[:, 2:3] - 1e-4
     return np.where(beside, values, np.inf).min(axis=1)
 
@@ -332,10 +335,12 @@ def manipulation_plan(
         if action.op != "keep":
             if max_actions is not None and expanded >= max_actions:
                 break
+            if max_steps is not None and len(steps) >= max_steps:
+                break
             for step in _expand(index, action, i_next, j_next, current, graph, places, kept, grasp):
+                steps.append(step)
                 if max_steps is not None and len(steps) >= max_steps:
                     break
-                steps.append(step)
             expanded += 1
         if action.i is not None:
             i_next = action.i + 1
@@ -393,7 +398,8 @@ def _expand(
         )
 
     if k_total == 0:
-        return [step(0, "move", pick, place, what)]
+        yield step(0, "move", pick, place, what)
+        return
     # free the nearer end: at the head if the tunnel element sits in the first half
     i_ref = action.i if action.i is not None else min(i_next, n - 1)
     head = i_ref <= (n - 1) - i_ref
@@ -425,19 +431,17 @@ def _expand(
         sample=int(end_sample),
         vertex=staging.vertex,
     )
-    out = []
+    # a generator: a caller that needs only the first steps does not pay for the rest
     for t, element in enumerate(order):
         sample = grasp.best_in_span(current.spans[element], enough_m=GRIPPER_ROOM_M)
-        out.append(
-            step(
-                t,
-                "free_end",
-                _cable_point(current, sample),
-                staging,
-                f"free the cable end: lift element {element} out, lay it by the tunnel",
-            )
+        yield step(
+            t,
+            "free_end",
+            _cable_point(current, sample),
+            staging,
+            f"free the cable end: lift element {element} out, lay it by the tunnel",
         )
-    out.append(step(k_total, "tunnel_move", gathered, place, f"tunnel move: {what}"))
+    yield step(k_total, "tunnel_move", gathered, place, f"tunnel move: {what}")
     for t, element in enumerate(reversed(order)):
         sample = grasp.best_in_span(current.spans[element], enough_m=GRIPPER_ROOM_M)
         back = PlacePoint(
@@ -446,16 +450,13 @@ def _expand(
             int(current.sample_vertices[sample]),
             "cell",
         )
-        out.append(
-            step(
-                k_total + 1 + t,
-                "restore",
-                gathered,
-                back,
-                f"lay the freed part back: element {element}",
-            )
+        yield step(
+            k_total + 1 + t,
+            "restore",
+            gathered,
+            back,
+            f"lay the freed part back: element {element}",
         )
-    return out
 
 
 def _staging_vertex(

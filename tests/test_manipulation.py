@@ -70,6 +70,25 @@ def test_steps_realise_the_edit_plan(nist, seed, with_goal_points):
             assert phases == ["free_end"] * k + ["tunnel_move"] + ["restore"] * k
 
 
+@SETTINGS
+@given(seed=st.integers(0, 5000), limit=st.integers(0, 4))
+def test_max_steps_gives_the_first_steps_of_the_full_plan(nist, seed, limit):
+    g = nist.graph
+    current, goal = random_pair(g, seed)
+    edit = plan_route(current, goal, graph=g)
+    full = manipulation_plan(edit, g, current_points=current, goal_points=goal)
+    first = manipulation_plan(edit, g, current_points=current, goal_points=goal, max_steps=limit)
+    assert len(first.steps) == min(limit, len(full.steps))
+    for a, b in zip(first.steps, full.steps, strict=False):
+        assert (a.name, a.phase, a.pick.sample, a.place.vertex) == (
+            b.name,
+            b.phase,
+            b.pick.sample,
+            b.place.vertex,
+        )
+        assert np.allclose(a.place.position_m, b.place.position_m)
+
+
 def test_bundled_demo_plan(nist):
     g = nist.graph
     folder = nist.scene.folder / "cables"
