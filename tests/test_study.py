@@ -210,7 +210,15 @@ def test_cli_runs_a_small_study_end_to_end(cache, tmp_path, capsys):
     # the Markdown report has the paper's row and one row per variant in both tables
     assert report_main([str(out)]) == 0
     text = capsys.readouterr().out
-    assert text.count("| modified/paper |") == 2 and "| paper (Section V) | 200 |" in text
+    assert text.count("| modified/paper |") == 3 and "| paper (Section V) | 200 |" in text
+    # progress table: one row per variant, decisions = iterations that were followed by another
+    records = read_records(out / TRIALS_FILE)
+    for variant in ("modified/paper", "plain", "naive"):
+        decisions = sum(len(r.iterations) - 1 for r in records if r.variant == variant)
+        row = next(line for line in text.splitlines() if line.startswith(f"| {variant} | "))
+        if decisions:
+            assert f"| {variant} | {decisions} |" in text.split("distance lowered")[1]
+        assert row
     assert report_main([str(tmp_path / "missing")]) == 1
     assert "cannot report" in capsys.readouterr().err
 

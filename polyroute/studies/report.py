@@ -1,17 +1,26 @@
 """A study's summary as Markdown tables, next to the paper's reported figures.
 
 ``python -m polyroute.studies.report DIR`` prints the tables for the study folder ``DIR`` (its
-``summary.json``); :func:`summary_markdown` returns the same text.
+``summary.json``, and its ``trials.jsonl`` for the progress table); :func:`summary_markdown`
+and :func:`progress_markdown` return the same text.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+from collections import defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from polyroute.studies.records import SUMMARY_FILE, StudyError
+from polyroute.studies.records import (
+    SUMMARY_FILE,
+    TRIALS_FILE,
+    StudyError,
+    TrialRecord,
+    read_records,
+)
 
 #: What the paper reports for its 200 simulated trials on the NIST board (Section V).
 PAPER = {"mean_actions": 4.34, "max_actions": 9, "step_time": "< 1 ms"}
@@ -78,6 +87,38 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def progress_markdown(records: Sequence[TrialRecord]) -> str:
+    """How each decision changed the distance to the goal, per variant.
+
+    A decision is one policy call and the elementary steps it executed; its effect is the
+    modified edit distance perceived after it minus the one before. In the paper's model every
+    action lowers the distance by its cost; in a physics engine it can do less, or undo work.
+    """
+    changes: dict[str, list[int]] = defaultdict(list)
+    steps: dict[str, int] = defaultdict(int)
+    for record in records:
+        its = record.iterations
+        for before, after in zip(its, its[1:], strict=False):
+            changes[record.variant].append(after.distance - before.distance)
+            steps[record.variant] += len(before.steps)
+    lines = [
+        "| variant | decisions | distance lowered | unchanged | raised | mean change per "
+        "decision | mean change per elementary step |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for variant in sorted(changes):
+        delta = changes[variant]
+        n = len(delta)
+        lower = sum(d < 0 for d in delta)
+        same = sum(d == 0 for d in delta)
+        per_step = sum(delta) / steps[variant] if steps[variant] else 0.0
+        lines.append(
+            f"| {variant} | {n} | {lower / n * 100:.1f}% | {same / n * 100:.1f}% "
+            f"| {(n - lower - same) / n * 100:.1f}% | {sum(delta) / n:+.2f} | {per_step:+.2f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the Markdown report of the study folder given as the only argument."""
     args = sys.argv[1:] if argv is None else argv
@@ -88,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         summary = json.loads(path.read_text())
         sys.stdout.write(summary_markdown(summary))
+        records = read_records(Path(args[0]) / TRIALS_FILE)
+        if records:
+            sys.stdout.write("\n" + progress_markdown(records))
     except (OSError, json.JSONDecodeError, StudyError) as exc:
         sys.stderr.write(f"polyroute: cannot report {path}: {exc}\n")
         return 1
