@@ -28,15 +28,24 @@ _INSTALL_HINT = {
     "coal": "pin",
 }
 
+#: Backends that come with an extra of polyroute rather than with the core install.
+_EXTRA = {"mujoco": "sim"}
+
 
 def _load(module: str) -> ModuleType:
     try:
         return importlib.import_module(module)
     except ImportError as exc:
         package = _INSTALL_HINT.get(module, module)
+        extra = _EXTRA.get(module)
+        origin = (
+            f'it comes with the {extra!r} extra: `pip install -e ".[{extra}]"`'
+            if extra
+            else "it is a dependency of polyroute: `pip install -e .`"
+        )
         raise BackendMissingError(
             f"the {module!r} backend is not installed; install it with `pip install {package}` "
-            f"(it is a dependency of polyroute: `pip install -e .`)"
+            f"({origin})"
         ) from exc
 
 

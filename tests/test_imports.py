@@ -6,6 +6,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 HEAVY = ("coacd", "fcl", "pinocchio", "meshcat", "mujoco", "coal")
 
 
@@ -90,3 +92,25 @@ def test_foreign_coacd_first_gives_a_clear_error():
         """
     )
     assert "import pinocchio" in result.stdout, result.stdout + result.stderr
+
+
+@pytest.mark.parametrize(
+    ("module", "hint"), [("mujoco", '".[sim]"'), ("meshcat", "pip install -e .`")]
+)
+def test_a_missing_backend_names_how_to_install_it(monkeypatch, module, hint):
+    import importlib
+
+    from polyroute import backends
+    from polyroute.errors import BackendMissingError
+
+    real = importlib.import_module
+
+    def refuse(name, *args, **kwargs):
+        if name == module:
+            raise ImportError(f"No module named {name!r}")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib, "import_module", refuse)
+    with pytest.raises(BackendMissingError, match="not installed") as info:
+        backends._load(module)
+    assert hint in str(info.value)
