@@ -477,7 +477,7 @@ def _staging_vertex(
         ring = sorted(
             {w for v in frontier for w in graph.neighbors(v) if w not in seen and w != OUTSIDE}
         )
-        reachable = [w for w in ring if w >= 0 and mask[w + 1]]
+        reachable = [w for w in ring if mask[w + 1]]
         if reachable:
             return min(
                 reachable,

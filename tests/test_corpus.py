@@ -9,6 +9,7 @@ import pytest
 from polyroute.decomposition.checks import cell_mesh, fixture_overlap_volumes, is_convex
 from polyroute.scene import available_scenes
 from polyroute.tolerances import TOL
+from polyroute.transforms import transform_points
 
 SCENES = available_scenes()
 
@@ -92,8 +93,7 @@ def test_tunnel_cells_are_exactly_the_space_under_tunnel_fixtures(corpus, name):
     scene = loaded.scene
     lo, hi = scene.work_bounds_board
     points_board = np.random.default_rng(2).uniform(lo, hi, size=(6000, 3))
-    T = scene.T_world_board
-    points_world = points_board @ T[:3, :3].T + T[:3, 3]
+    points_world = transform_points(scene.T_world_board, points_board)
     in_fixture = np.zeros(len(points_board), dtype=bool)
     under_tunnel = np.zeros(len(points_board), dtype=bool)
     for fixture in scene.fixtures:

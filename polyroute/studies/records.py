@@ -220,7 +220,6 @@ def summarize(records: Iterable[TrialRecord]) -> dict[str, dict[str, Any]]:
             "max_actions_matched": int(max(actions)) if actions else None,
             "mean_actions_all": float(np.mean([r.actions for r in group])),
             "mean_start_distance": _mean(r.start_distance for r in group),
-            "mean_start_distance_matched": _mean(r.start_distance for r in matched),
             "mean_actions_per_start_distance": _mean(
                 r.actions / r.start_distance for r in matched if r.start_distance
             ),

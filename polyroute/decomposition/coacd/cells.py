@@ -38,12 +38,8 @@ def footprint(vertices: np.ndarray) -> shapely.Geometry:
     return MultiPoint(np.asarray(vertices)[:, :2]).convex_hull
 
 
-def _column_midpoint(vertices: np.ndarray, x_m: float, y_m: float) -> np.ndarray | None:
-    """The middle of the convex hull of ``vertices`` on the vertical line at ``(x_m, y_m)``."""
-    try:
-        equations = ConvexHull(vertices).equations
-    except (QhullError, ValueError):
-        return None
+def _column_midpoint(equations: np.ndarray, x_m: float, y_m: float) -> np.ndarray | None:
+    """The middle of the polytope ``equations`` on the vertical line at ``(x_m, y_m)``."""
     normal_z = equations[:, 2]
     value = equations[:, 0] * x_m + equations[:, 1] * y_m + equations[:, 3]
     up, down = normal_z > 1e-12, normal_z < -1e-12
@@ -69,12 +65,18 @@ def under_tunnel(vertices: np.ndarray, pieces: list[ConvexCell]) -> tuple[float,
     if not pieces or total <= 0.0:
         return 0.0, total, []
     covering, indices = [], []
+    equations = None  # the piece's half-spaces, computed once, on the first overlap
     for k, piece in enumerate(pieces):
         overlap = own.intersection(footprint(piece.vertices_m))
         if overlap.area <= FOOTPRINT_AREA_TOL_M2:
             continue
+        if equations is None:
+            try:
+                equations = ConvexHull(vertices).equations
+            except (QhullError, ValueError):
+                break
         anchor = overlap.representative_point()
-        midpoint = _column_midpoint(vertices, anchor.x, anchor.y)
+        midpoint = _column_midpoint(equations, anchor.x, anchor.y)
         if midpoint is not None and ray_hits(midpoint[None, :], [piece])[0, 0]:
             covering.append(overlap)
             indices.append(k)
