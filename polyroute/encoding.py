@@ -78,6 +78,9 @@ class EncodeOptions:
             ``benchmarks/bench_encoding.py``) or ``"fcl"`` (python-fcl broad phase).
         max_refine_depth: bisections of a segment whose end cells are not adjacent.
         tol: tolerances (``penetration_m`` is the perception-noise allowance).
+        fast_path: with the grid method, resample, locate and refine in one compiled call
+            (same result; the step-by-step path still runs for what the call does not handle:
+            sliver gaps, crossings exactly through an edge or corner, errors).
     """
 
     spacing_m: float = 0.002
@@ -85,6 +88,7 @@ class EncodeOptions:
     method: Literal["grid", "fcl"] = "grid"
     max_refine_depth: int = 24
     tol: Tolerances = TOL
+    fast_path: bool = True
 
 
 def read_cable(path: str | Path) -> np.ndarray:
@@ -159,22 +163,19 @@ def validate_points(points: object, *, name: str = "cable") -> np.ndarray:
 
 def resample(points_m: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Evenly spaced samples along the polyline, ends kept; returns ``(samples, arc_length)``."""
-    steps = np.linalg.norm(np.diff(points_m, axis=0), axis=1)
-    arc = np.concatenate([[0.0], np.cumsum(steps)])
-    length = float(arc[-1])
-    if length <= 0:
+    from polyroute import halfspace_kernels
+
+    points = np.ascontiguousarray(points_m, dtype=float)
+    samples, arc, count = halfspace_kernels.resample_polyline(points, spacing_m, MAX_SAMPLES)
+    if count == 0:
         raise EncodingError("the cable has zero length: all its points coincide")
-    count = max(int(np.ceil(length / spacing_m)) + 1, 2)
-    if count > MAX_SAMPLES:
+    if count < 0:
+        length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
         raise EncodingError(
-            f"a {length:.3f} m cable at spacing {spacing_m} m needs {count} samples, above the "
+            f"a {length:.3f} m cable at spacing {spacing_m} m needs {-count} samples, above the "
             f"limit of {MAX_SAMPLES}; use a larger spacing_m"
         )
-    s = np.linspace(0.0, length, count)
-    keep = np.concatenate([[True], steps > 0])
-    arc_k, pts_k = arc[keep], points_m[keep]
-    samples = np.column_stack([np.interp(s, arc_k, pts_k[:, k]) for k in range(3)])
-    return samples, s
+    return samples, arc
 
 
 def encode(
@@ -201,9 +202,13 @@ def encode(
         raise EncodingError(f"spacing_m must be a positive number, got {options.spacing_m}")
     points = validate_points(points_m)
     locator = locator or locator_for(graph, options.method)
-    samples, arc = resample(points, options.spacing_m)
-    vertices = locator.locate(samples, tol=options.tol)
-    samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
+    walk = _compiled_walk(points, graph, locator, options) if options.fast_path else None
+    if walk is None:
+        samples, arc = resample(points, options.spacing_m)
+        vertices = locator.locate(samples, tol=options.tol)
+        samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
+    else:
+        samples, arc, vertices = walk
     collapsed, run_starts = _runs(vertices)
     if options.reduce_slack:
         reduced, origin = reduce_slack_with_origin(collapsed)
@@ -227,6 +232,66 @@ def _runs(vertices: np.ndarray) -> tuple[tuple[int, ...], list[int]]:
     return tuple(int(v) for v in vertices[starts]), starts.tolist()
 
 
+def _refine_rounds(options: EncodeOptions) -> int:
+    return max(int(np.ceil(options.max_refine_depth / np.log2(REFINE_SPLIT))), 1)
+
+
+def _adjacency_csr(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray]:
+    """Neighbours of every vertex as CSR arrays over ``vertex + 1`` (built once per graph)."""
+    if "adjacency_csr" not in graph.derived:
+        n = len(graph.cells) + 1
+        neighbours = [[] for _ in range(n)]
+        for u, v in graph.graph.edges():
+            neighbours[int(u) + 1].append(int(v) + 1)
+            neighbours[int(v) + 1].append(int(u) + 1)
+        ptr = np.zeros(n + 1, dtype=np.int64)
+        ptr[1:] = np.cumsum([len(x) for x in neighbours])
+        idx = np.array([w for x in neighbours for w in sorted(x)], dtype=np.int64)
+        graph.derived["adjacency_csr"] = (ptr, idx)
+    return graph.derived["adjacency_csr"]  # type: ignore[return-value]
+
+
+def _compiled_walk(
+    points: np.ndarray, graph: SpatialGraph, locator: CellLocator, options: EncodeOptions
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Samples, arc lengths and vertices in one compiled call, or ``None`` to go step by step.
+
+    Only for the grid locator, and only when the cable needs none of the rarer steps (a sample
+    in no cell within the plane tolerance, a crossing through an edge or corner, an error): then
+    :func:`polyroute.halfspace_kernels.encode_walk` gives what resampling, location and the
+    refinement rounds of :func:`_refine` give, and the step-by-step path runs otherwise.
+    """
+    from polyroute import halfspace_kernels as kernels
+    from polyroute.locate import GridLocator
+
+    if not isinstance(locator, GridLocator) or locator.graph is not graph:
+        return None
+    ptr, idx = _adjacency_csr(graph)
+    tol = options.tol
+    samples, arc, vertices, status = kernels.encode_walk(
+        np.ascontiguousarray(points),
+        float(options.spacing_m),
+        MAX_SAMPLES,
+        locator.T_board_world,
+        locator.T_world_board,
+        locator.work_lo,
+        locator.work_hi,
+        np.array([locator.lift_m, tol.penetration_m, tol.plane_m, tol.merge_m]),
+        np.array([_refine_rounds(options), REFINE_SPLIT], dtype=np.int64),
+        locator.grid_lo,
+        locator.voxel_m,
+        locator.dims,
+        locator.table,
+        locator.planes,
+        locator.plane_counts,
+        ptr,
+        idx,
+    )
+    if status != kernels.WALK_DONE:
+        return None
+    return samples, arc, vertices
+
+
 #: Each refinement round cuts every segment whose end cells are not adjacent into this many.
 REFINE_SPLIT = 8
 
@@ -248,7 +313,7 @@ def _refine(
     :func:`_corner_path`, or a jump across a fixture, which is an error.
     """
     t = np.arange(1, REFINE_SPLIT) / REFINE_SPLIT
-    rounds = max(int(np.ceil(options.max_refine_depth / np.log2(REFINE_SPLIT))), 1)
+    rounds = _refine_rounds(options)
     for _ in range(rounds):
         bad = _non_adjacent_steps(vertices, graph)
         if not len(bad):

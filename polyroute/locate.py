@@ -20,7 +20,6 @@ import numpy as np
 
 from polyroute.errors import EncodingError
 from polyroute.graph import SpatialGraph
-from polyroute.sequences import OUTSIDE
 from polyroute.tolerances import TOL, Tolerances
 from polyroute.transforms import inverse, transform_points
 
@@ -44,23 +43,35 @@ class CellLocator(Protocol):
         ...
 
 
-def _pad_planes(graph: SpatialGraph) -> np.ndarray:
-    """(C, Hmax, 4) plane array; missing planes are ``0 . p - 1 <= 0`` (always satisfied)."""
+def _pad_planes(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray]:
+    """(C, Hmax, 4) plane array and the number of real planes per cell.
+
+    Missing planes are ``0 . p - 1 <= 0`` (always satisfied) for the numpy paths; the compiled
+    kernels read only the first ``counts[k]`` rows.
+    """
     h_max = max(len(c.equations) for c in graph.cells)
     planes = np.zeros((len(graph.cells), h_max, 4))
     planes[:, :, 3] = -1.0
     for k, cell in enumerate(graph.cells):
         planes[k, : len(cell.equations)] = cell.equations
-    return planes
+    counts = np.array([len(c.equations) for c in graph.cells], dtype=np.int64)
+    return planes, counts
 
 
 class _Base:
     def __init__(self, graph: SpatialGraph) -> None:
+        from polyroute import halfspace_kernels
+
+        self._kernels = halfspace_kernels
         self.graph = graph
-        self.planes = _pad_planes(graph)
+        self.lift_m = _LIFT_M
+        self.planes, self.plane_counts = _pad_planes(graph)
         bounds = np.array([c.bounds_m for c in graph.cells])
         self.lo, self.hi = bounds[:, 0], bounds[:, 1]
-        self.T_board_world = inverse(graph.T_world_board)
+        self.T_world_board = np.ascontiguousarray(graph.T_world_board, dtype=float)
+        self.T_board_world = np.ascontiguousarray(inverse(graph.T_world_board))
+        work = np.asarray(graph.work_bounds_board, dtype=float)
+        self.work_lo, self.work_hi = work[0].copy(), work[1].copy()
         self.pieces = graph.fixture_pieces
         self.piece_lo = np.array([p.bounds_m[0] for _, p in self.pieces]).reshape(-1, 3)
         self.piece_hi = np.array([p.bounds_m[1] for _, p in self.pieces]).reshape(-1, 3)
@@ -69,65 +80,73 @@ class _Base:
     def _candidates(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    def _values(self, p_idx: np.ndarray, c_idx: np.ndarray, points: np.ndarray) -> np.ndarray:
-        planes = self.planes[c_idx]
-        vals = np.einsum("phk,pk->ph", planes[:, :, :3], points[p_idx]) + planes[:, :, 3]
-        return vals.max(axis=1)
-
     def _deepest(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
-        """Best cell and its half-space value per point (inf where no candidate)."""
+        """Best cell and its half-space value per point (``-1`` and inf where no candidate).
+
+        The best cell has the smallest value; a tie goes to the smaller cell index.
+        """
+        points = np.ascontiguousarray(points, dtype=float)
         best = np.full(len(points), -1, dtype=np.int64)
         best_val = np.full(len(points), np.inf)
         p_idx, c_idx = self._candidates(points, pad)
         if len(p_idx):
-            vals = self._values(p_idx, c_idx, points)
-            order = np.lexsort((c_idx, vals, p_idx))  # per point: smallest value, then cell
-            p_sorted = p_idx[order]
-            first = np.concatenate([[True], p_sorted[1:] != p_sorted[:-1]])
-            chosen = order[first]
-            best[p_idx[chosen]] = c_idx[chosen]
-            best_val[p_idx[chosen]] = vals[chosen]
+            self._kernels.deepest_of_pairs(
+                points,
+                np.ascontiguousarray(p_idx, dtype=np.int64),
+                np.ascontiguousarray(c_idx, dtype=np.int64),
+                self.planes,
+                self.plane_counts,
+                best,
+                best_val,
+            )
+        return best, best_val
+
+    def _deepest_in_volume(
+        self, points: np.ndarray, code: np.ndarray, pad: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_deepest` of the points whose ``code`` is ``IN_VOLUME`` (others: -1, inf)."""
+        best = np.full(len(points), -1, dtype=np.int64)
+        best_val = np.full(len(points), np.inf)
+        inside = np.flatnonzero(code == self._kernels.IN_VOLUME)
+        if len(inside):
+            best[inside], best_val[inside] = self._deepest(points[inside], pad)
         return best, best_val
 
     def locate(self, points_m: np.ndarray, *, tol: Tolerances = TOL) -> np.ndarray:
-        points = np.asarray(points_m, dtype=float).reshape(-1, 3)
+        points = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 3))
         out = np.empty(len(points), dtype=np.int64)
         for start in range(0, len(points), _CHUNK):
             out[start : start + _CHUNK] = self._locate_chunk(points[start : start + _CHUNK], tol)
         return out
 
     def _locate_chunk(self, points_world: np.ndarray, tol: Tolerances) -> np.ndarray:
-        lo, hi = self.graph.work_bounds_board
-        board = transform_points(self.T_board_world, points_world)
-        outside = (
-            (board[:, 0] < lo[0])
-            | (board[:, 0] > hi[0])
-            | (board[:, 1] < lo[1])
-            | (board[:, 1] > hi[1])
+        kernels = self._kernels
+        n = len(points_world)
+        pts = np.empty((n, 3))
+        code = np.empty(n, dtype=np.int8)
+        first_below = kernels.prepare_points(
+            points_world,
+            self.T_board_world,
+            self.T_world_board,
+            self.work_lo,
+            self.work_hi,
+            _LIFT_M,
+            float(tol.penetration_m),
+            pts,
+            code,
         )
-        below = (~outside) & (board[:, 2] < lo[2])
-        if np.any(below & (board[:, 2] < lo[2] - tol.penetration_m)):
-            k = int(np.argmax(below & (board[:, 2] < lo[2] - tol.penetration_m)))
+        if first_below >= 0:
+            k = first_below
+            depth_m = self.work_lo[2] - transform_points(self.T_board_world, points_world[k])[2]
             raise EncodingError(
                 f"cable sample {k} at {np.round(points_world[k], 5).tolist()} m is "
-                f"{(lo[2] - board[k, 2]) * 1000:.1f} mm below the board top; a cable lies on or "
+                f"{depth_m * 1000:.1f} mm below the board top; a cable lies on or "
                 f"above the board (tolerance {tol.penetration_m * 1000:.1f} mm)"
             )
-        clamped = board.copy()
-        clamped[:, 2] = np.clip(clamped[:, 2], lo[2] + _LIFT_M, hi[2] - _LIFT_M)
-        inside_idx = np.flatnonzero(~outside)
-        result = np.full(len(points_world), OUTSIDE, dtype=np.int64)
-        if not len(inside_idx):
-            return result
-        pts = transform_points(self.graph.T_world_board, clamped[inside_idx])
-        best, best_val = self._deepest(pts, pad=tol.plane_m)
-        ok = best_val <= tol.plane_m
-        result[inside_idx[ok]] = best[ok]
-        missing = np.flatnonzero(~ok)
+        result, best_val = self._deepest_in_volume(pts, code, pad=tol.plane_m)
+        missing = np.flatnonzero((code == kernels.IN_VOLUME) & ~(best_val <= tol.plane_m))
         if len(missing):
-            result[inside_idx[missing]] = self._resolve_missing(
-                pts[missing], inside_idx[missing], points_world, tol
-            )
+            result[missing] = self._resolve_missing(pts[missing], missing, points_world, tol)
         return result
 
     def _resolve_missing(
@@ -192,7 +211,7 @@ class GridLocator(_Base):
 
     def __init__(self, graph: SpatialGraph, *, voxels_per_cell: float = 32.0) -> None:
         super().__init__(graph)
-        pad = TOL.penetration_m + 1e-6
+        pad = self.table_pad_m = TOL.penetration_m + 1e-6
         self.grid_lo = self.lo.min(axis=0) - pad
         extent = self.hi.max(axis=0) + pad - self.grid_lo
         target = max(voxels_per_cell * len(self.lo), 1.0)
@@ -212,35 +231,88 @@ class GridLocator(_Base):
             for f in flat.ravel():
                 buckets[int(f)].append(k)
         width = max(max((len(b) for b in buckets), default=1), 1)
-        self.table = np.full((len(buckets), width), -1, dtype=np.int64)
+        table = np.full((len(buckets), width), -1, dtype=np.int64)
         for f, bucket in enumerate(buckets):
-            self.table[f, : len(bucket)] = bucket
+            table[f, : len(bucket)] = bucket
+        self.table = self._pruned(table)
+
+    def _pruned(self, table: np.ndarray) -> np.ndarray:
+        """``table`` without the candidates that cannot be the deepest anywhere in their voxel.
+
+        Located points lie in the work volume, so each voxel box is clipped to the volume's
+        world bounding box (the outer voxels extend to it: points beyond the grid fall into
+        them). On a box a polytope's half-space value is at most its largest value at the
+        corners (it is convex) and at least the largest over its planes of the plane's smallest
+        corner value. A candidate whose lower bound exceeds another's upper bound (by more than
+        rounding) is never the answer there; dropping it changes no result and spares most
+        points all but one containment test.
+        """
+        lo_b, hi_b = self.work_lo, self.work_hi
+        corners_board = np.array(
+            [
+                [(lo_b, hi_b)[i][0], (lo_b, hi_b)[j][1], (lo_b, hi_b)[k][2]]
+                for i in (0, 1)
+                for j in (0, 1)
+                for k in (0, 1)
+            ]
+        )
+        world = transform_points(self.T_world_board, corners_board)
+        clip_lo, clip_hi = world.min(axis=0) - 1e-6, world.max(axis=0) + 1e-6
+        index = np.indices(tuple(self.dims)).reshape(3, -1).T  # voxel order of the table
+        box_lo = np.where(index == 0, -np.inf, self.grid_lo + index * self.voxel_m)
+        box_hi = np.where(index == self.dims - 1, np.inf, self.grid_lo + (index + 1) * self.voxel_m)
+        box_lo = np.clip(box_lo - 1e-9, clip_lo, clip_hi)
+        box_hi = np.clip(box_hi + 1e-9, clip_lo, clip_hi)
+        bits = np.array([[(c >> a) & 1 for a in range(3)] for c in range(8)], dtype=bool)
+        corners = np.where(bits[None], box_hi[:, None], box_lo[:, None])  # (V, 8, 3)
+        voxel, slot = np.nonzero(table >= 0)  # pairs, grouped by voxel
+        cell = table[voxel, slot]
+        upper = np.empty(len(cell))
+        lower = np.empty(len(cell))
+        for start in range(0, len(cell), 4096):
+            part = slice(start, start + 4096)
+            planes = self.planes[cell[part]]  # (P, H, 4)
+            values = np.matmul(planes[..., :3], corners[voxel[part]].transpose(0, 2, 1))
+            values += planes[..., 3:]  # (P, H, 8)
+            upper[part] = values.max(axis=(1, 2))
+            lower[part] = values.min(axis=2).max(axis=1)
+        starts = np.flatnonzero(np.r_[True, voxel[1:] != voxel[:-1]]) if len(voxel) else voxel
+        best_upper = np.repeat(
+            np.minimum.reduceat(upper, starts) if len(starts) else upper,
+            np.diff(np.r_[starts, len(voxel)]),
+        )
+        keep = lower <= best_upper + 1e-9
+        voxel, cell = voxel[keep], cell[keep]
+        rank = np.arange(len(voxel)) - np.searchsorted(voxel, voxel)  # position within the row
+        pruned = np.full_like(table, -1)
+        pruned[voxel, rank] = cell
+        return pruned
+
+    def _deepest_in_volume(
+        self, points: np.ndarray, code: np.ndarray, pad: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if pad > self.table_pad_m:
+            return super()._deepest_in_volume(points, code, pad)
+        best = np.empty(len(points), dtype=np.int64)
+        best_val = np.empty(len(points))
+        self._kernels.deepest_in_grid(
+            points,
+            code,
+            self.grid_lo,
+            self.voxel_m,
+            self.dims,
+            self.table,
+            self.planes,
+            self.plane_counts,
+            best,
+            best_val,
+        )
+        return best, best_val
 
     def _deepest(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
-        if pad > TOL.penetration_m + 1e-6:
-            return super()._deepest(points, pad)
-        cell = np.clip(((points - self.grid_lo) // self.voxel_m).astype(np.int64), 0, self.dims - 1)
-        flat = (cell[:, 0] * self.dims[1] + cell[:, 1]) * self.dims[2] + cell[:, 2]
-        candidates = self.table[flat]  # (N, K), -1 padded, row-major keeps points grouped
-        p_idx, k_idx = np.nonzero(candidates >= 0)
-        c_idx = candidates[p_idx, k_idx]
-        planes = self.planes[c_idx]
-        vals = (np.matmul(planes[:, :, :3], points[p_idx, :, None])[:, :, 0] + planes[:, :, 3]).max(
-            axis=1
-        )
-        best = np.full(len(points), -1, dtype=np.int64)
-        best_val = np.full(len(points), np.inf)
-        if not len(p_idx):
-            return best, best_val
-        starts = np.flatnonzero(np.concatenate([[True], p_idx[1:] != p_idx[:-1]]))
-        group_min = np.minimum.reduceat(vals, starts)
-        owners = p_idx[starts]
-        is_min = vals == np.repeat(group_min, np.diff(np.append(starts, len(vals))))
-        hit = np.flatnonzero(is_min)
-        first = hit[np.concatenate([[True], p_idx[hit][1:] != p_idx[hit][:-1]])]
-        best[owners] = c_idx[first]
-        best_val[owners] = group_min
-        return best, best_val
+        points = np.ascontiguousarray(points, dtype=float)
+        code = np.full(len(points), self._kernels.IN_VOLUME, dtype=np.int8)
+        return self._deepest_in_volume(points, code, pad)
 
     def _candidates(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
         hit = np.all(points[:, None, :] >= self.lo[None] - pad, axis=2) & np.all(

@@ -123,28 +123,33 @@ class _Goal:
         if goal is not None and plan.reversed:
             n = len(goal.samples_m)
             self.spans = [(n - b, n - a) for a, b in reversed(goal.spans)]
-            self.samples = goal.samples_m[::-1]
+            self.samples = np.ascontiguousarray(goal.samples_m[::-1])
         elif goal is not None:
             self.spans, self.samples = list(goal.spans), goal.samples_m
+        self._room: _RoomySearch | None = None
 
     def _tangent(self, sample: int) -> np.ndarray:
         a, b = max(sample - 1, 0), min(sample + 1, len(self.samples) - 1)
         d = self.samples[b] - self.samples[a]
         return d / max(float(np.linalg.norm(d)), 1e-12)
 
+    @property
+    def _clearance(self) -> np.ndarray:
+        """Clearance of the goal samples, NaN where not computed yet."""
+        return self._search().known
+
+    def _search(self) -> _RoomySearch:
+        if self._room is None:
+            self._room = _RoomySearch(self.graph, self.samples, None)
+        return self._room
+
     def _roomy(self, a: int, b: int, *, target: int | None = None) -> int:
         """The sample of ``[a, b)`` nearest ``target`` with room for the gripper.
 
         ``target`` defaults to the middle; without room anywhere, the sample with the most.
         """
-        if getattr(self, "_clearance", None) is None:
-            self._clearance = _LazyClearance(self.graph, self.samples)
         middle = (a + b - 1) // 2 if target is None else target
-        candidates = np.arange(a, b)
-        roomy = candidates[self._clearance[a:b] >= GRIPPER_ROOM_M]
-        if len(roomy):
-            return int(roomy[np.argmin(np.abs(roomy - middle))])
-        return int(candidates[np.argmax(self._clearance[a:b])])
+        return self._search().nearest(a, b, middle, GRIPPER_ROOM_M)[0]
 
     def at(self, j: int) -> PlacePoint:
         vertex = self.plan.goal[j]
@@ -192,17 +197,22 @@ def _cable_point(config: Configuration, sample: int) -> CablePoint:
     )
 
 
-def _piece_planes(graph: SpatialGraph) -> np.ndarray:
-    """(P, Hmax, 4) half-spaces of the fixture pieces, padded with never-binding planes."""
+def _piece_planes(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Half-spaces of the fixture pieces (padded), their counts and the pieces' top heights."""
     if "piece_planes" not in graph.derived:
         pieces = [p for _, p in graph.fixture_pieces]
         h_max = max((len(p.equations) for p in pieces), default=1)
         planes = np.zeros((len(pieces), h_max, 4))
-        planes[:, :, 3] = -np.inf
         for k, piece in enumerate(pieces):
             planes[k, : len(piece.equations)] = piece.equations
-        graph.derived["piece_planes"] = planes
+        counts = np.array([len(p.equations) for p in pieces], dtype=np.int64)
+        tops = np.array([p.vertices_m[:, 2].max() for p in pieces], dtype=float)
+        graph.derived["piece_planes"] = (planes, counts, tops)
     return graph.derived["piece_planes"]  # type: ignore[return-value]
+
+
+#: Pieces whose top is more than this below a point do not count for its clearance [m].
+_TOP_BELOW_M = 1e-4
 
 
 def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray:
@@ -212,58 +222,62 @@ def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray
     counted: fingers closing around a cable lying on them do not reach down into them. ``inf``
     where no piece counts.
     """
-    planes = _piece_planes(graph)
-    points = np.asarray(points_m, dtype=float).reshape(-1, 3)
-    if not len(planes) or not len(points):
-        return np.full(len(points), np.inf)
-    if "piece_tops" not in graph.derived:
-        graph.derived["piece_tops"] = np.array(
-            [p.vertices_m[:, 2].max() for _, p in graph.fixture_pieces]
+    from polyroute import halfspace_kernels
+
+    planes, counts, tops = _piece_planes(graph)
+    points = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 3))
+    out = np.empty(len(points))
+    halfspace_kernels.clearance(points, planes, counts, tops, _TOP_BELOW_M, out)
+    return out
+
+
+class _RoomySearch:
+    """Finds samples of one cable with room for the gripper, computing clearances lazily."""
+
+    def __init__(
+        self, graph: SpatialGraph, samples_m: np.ndarray, eligible: np.ndarray | None
+    ) -> None:
+        self.planes, self.counts, self.tops = _piece_planes(graph)
+        self.samples_m = np.ascontiguousarray(samples_m, dtype=float)
+        n = len(self.samples_m)
+        self.eligible = np.ones(n, dtype=bool) if eligible is None else eligible
+        self.known = np.full(n, np.nan)
+
+    def nearest(self, lo: int, hi: int, target: int, enough_m: float) -> tuple[int, bool]:
+        """See :func:`polyroute.halfspace_kernels.nearest_roomy`."""
+        from polyroute import halfspace_kernels
+
+        k, roomy = halfspace_kernels.nearest_roomy(
+            self.samples_m,
+            self.eligible,
+            self.known,
+            lo,
+            hi,
+            target,
+            enough_m,
+            self.planes,
+            self.counts,
+            self.tops,
+            _TOP_BELOW_M,
         )
-    tops = graph.derived["piece_tops"]
-    n_pieces, n_planes = planes.shape[:2]
-    # one matrix product over all (piece, plane) rows: far cheaper than einsum at these sizes
-    values = (planes[:, :, :3].reshape(-1, 3) @ points.T).reshape(n_pieces, n_planes, -1)
-    values = (values + planes[:, :, 3:]).max(axis=1).T  # (points, pieces)
-    beside = tops[None, :] > points[:, 2:3] - 1e-4
-    return np.where(beside, values, np.inf).min(axis=1)
-
-
-class _LazyClearance:
-    """Fixture clearance of the samples of one cable, computed only where asked."""
-
-    def __init__(self, graph: SpatialGraph, samples_m: np.ndarray) -> None:
-        self.graph, self.samples_m = graph, samples_m
-        self.values = np.full(len(samples_m), np.nan)
-
-    def __getitem__(self, index: int | np.ndarray | slice) -> np.ndarray:
-        idx = np.atleast_1d(np.arange(len(self.samples_m))[index])
-        missing = idx[np.isnan(self.values[idx])]
-        if len(missing):
-            self.values[missing] = fixture_clearance_m(self.graph, self.samples_m[missing])
-        return self.values[index]
+        return int(k), bool(roomy)
 
 
 class _Graspable:
     """Samples of the current cable that a gripper coming from above can reach."""
 
     def __init__(self, config: Configuration, graph: SpatialGraph) -> None:
-        self.samples = np.flatnonzero(graph.graspable_mask[config.sample_vertices + 1])
+        mask = graph.graspable_mask[config.sample_vertices + 1]
+        self.samples = np.flatnonzero(mask)
         if not len(self.samples):
             raise ManipulationError("no sample of the cable lies in a cell reachable from above")
         self.config, self.graph = config, graph
-        self.clearance_m = _LazyClearance(graph, config.samples_m)
+        self.room = _RoomySearch(graph, config.samples_m, mask)
 
     def best_near(self, a: int, b: int, target: int, *, enough_m: float) -> int:
         """The graspable sample of ``[a, b)`` nearest ``target`` with room for the gripper."""
-        inside = self.samples[(self.samples >= a) & (self.samples < b)]
-        if not len(inside):
-            return self.nearest(target)
-        clearance = self.clearance_m[inside]
-        roomy = inside[clearance >= enough_m]
-        if len(roomy):
-            return int(roomy[np.argmin(np.abs(roomy - target))])
-        return int(inside[np.argmax(clearance)])
+        k, _ = self.room.nearest(a, b, target, enough_m)
+        return k if k >= 0 else self.nearest(target)
 
     def best_in_span(self, span: tuple[int, int], *, enough_m: float) -> int:
         """The graspable sample of ``span`` nearest its middle with room for the gripper.
@@ -275,14 +289,10 @@ class _Graspable:
         a, b = span
         middle = (a + b - 1) // 2
         for widen in (0, max(b - a, 1)):
-            lo, hi = max(a - widen, 0), min(b + widen, len(self.config.samples_m))
-            inside = self.samples[(self.samples >= lo) & (self.samples < hi)]
-            roomy = inside[self.clearance_m[inside] >= enough_m]
-            if len(roomy):
-                return int(roomy[np.argmin(np.abs(roomy - middle))])
-        if not len(inside):
-            return self.nearest(middle)
-        return int(inside[np.argmax(self.clearance_m[inside])])
+            k, roomy = self.room.nearest(a - widen, b + widen, middle, enough_m)
+            if roomy:
+                return k
+        return k if k >= 0 else self.nearest(middle)
 
     def nearest(self, sample: int) -> int:
         """The graspable sample nearest ``sample`` (the earlier one on a tie)."""
