@@ -205,3 +205,63 @@ def test_resample_is_even():
     assert np.allclose(np.diff(arc), arc[1] - arc[0])
     assert np.all(steps <= 0.01 + 1e-12)
     assert np.allclose(samples[[0, -1]], pts[[0, -1]])
+
+
+def _same_encoding(a, b) -> None:
+    assert a.vertices == b.vertices and a.unreduced == b.unreduced and a.spans == b.spans
+    assert np.array_equal(a.sample_vertices, b.sample_vertices)
+    assert np.array_equal(a.samples_m, b.samples_m)
+    assert np.array_equal(a.arc_length_m, b.arc_length_m)
+
+
+STEP_BY_STEP = EncodeOptions(fast_path=False)
+
+
+@pytest.mark.parametrize("name", ["nist_board", "two_level"])
+@settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+@given(seed=st.integers(0, 10_000), steps=st.integers(0, 25), noise_mm=st.floats(0, 3))
+def test_compiled_walk_equals_the_step_by_step_encoder(corpus, name, seed, steps, noise_mm):
+    # the fused kernel against resample + locate + refinement rounds in numpy, on cables through
+    # random walks with lateral noise, on both scenes and both backends
+    g = corpus[name].graph
+    rng = np.random.default_rng(seed)
+    base = cable_through_walk(g, _walk(g, seed, steps))
+    base, _ = resample(base, 0.004)
+    noisy = base + rng.normal(0, noise_mm / 1000, base.shape) * [1, 1, 0]
+    for points in (base, noisy):
+        try:
+            reference = encode(points, g, options=STEP_BY_STEP)
+        except EncodingError as exc:
+            with pytest.raises(EncodingError) as fast:
+                encode(points, g)
+            assert str(fast.value) == str(exc)
+            continue
+        _same_encoding(encode(points, g), reference)
+
+
+def test_compiled_walk_handles_the_bundled_cables(nist):
+    # the fast path is taken (not always handed back) for ordinary cables, and is what the
+    # default options use
+    from polyroute.encoding import _compiled_walk
+
+    g = nist.graph
+    for cable in ("current.csv", "goal.csv"):
+        points = read_cable(nist.scene.folder / "cables" / cable)
+        assert _compiled_walk(points, g, locator_for(g), EncodeOptions()) is not None
+        _same_encoding(encode(points, g), encode(points, g, options=STEP_BY_STEP))
+
+
+def test_step_by_step_path_still_resolves_what_the_kernel_hands_back(nist):
+    # an end 1 mm inside a post is in no cell: the kernel hands the cable back, the
+    # step-by-step encoder resolves it within the perception tolerance
+    from polyroute.encoding import _compiled_walk
+
+    noisy = np.array([[-0.15, -0.05, R], [-0.136, 0.0, R]])  # post_4: radius 7 mm at x = -0.13
+    g = nist.graph
+    assert _compiled_walk(noisy, g, locator_for(g), EncodeOptions()) is None
+    _same_encoding(encode(noisy, g), encode(noisy, g, options=STEP_BY_STEP))
