@@ -10,6 +10,7 @@ the perception tolerance is an :class:`~polyroute.errors.EncodingError` naming w
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,9 +63,10 @@ class Configuration:
         """Unit tangent of the cable at sample index ``sample``."""
         n = len(self.samples_m)
         a, b = max(sample - 1, 0), min(sample + 1, n - 1)
-        d = self.samples_m[b] - self.samples_m[a]
-        norm = float(np.linalg.norm(d))
-        return d / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
+        (xa, ya, za), (xb, yb, zb) = self.samples_m[a].tolist(), self.samples_m[b].tolist()
+        dx, dy, dz = xb - xa, yb - ya, zb - za
+        norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+        return np.array([dx / norm, dy / norm, dz / norm] if norm > 0 else [1.0, 0.0, 0.0])
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,9 @@ class EncodeOptions:
     max_refine_depth: int = 24
     tol: Tolerances = TOL
     fast_path: bool = True
+
+
+_DEFAULT_OPTIONS = EncodeOptions()
 
 
 def read_cable(path: str | Path) -> np.ndarray:
@@ -152,8 +157,8 @@ def validate_points(points: object, *, name: str = "cable") -> np.ndarray:
         raise EncodingError(f"{name}: a cable needs at least 2 points, got {len(array)}")
     if len(array) > MAX_POINTS:
         raise EncodingError(f"{name}: {len(array)} points exceed the limit of {MAX_POINTS}")
-    bad = ~np.isfinite(array).all(axis=1)
-    if bad.any():
+    if not np.isfinite(array).all():
+        bad = ~np.isfinite(array).all(axis=1)
         raise EncodingError(
             f"{name}: point {int(np.argmax(bad))} is not finite ({array[bad][0].tolist()}); "
             f"all coordinates must be finite numbers in metres"
@@ -197,8 +202,8 @@ def encode(
     Raises:
         EncodingError: malformed points, or the cable passes through a fixture.
     """
-    options = options or EncodeOptions()
-    if not (np.isfinite(options.spacing_m) and options.spacing_m > 0):
+    options = options or _DEFAULT_OPTIONS
+    if not (math.isfinite(options.spacing_m) and options.spacing_m > 0):
         raise EncodingError(f"spacing_m must be a positive number, got {options.spacing_m}")
     points = validate_points(points_m)
     locator = locator or locator_for(graph, options.method)
@@ -207,9 +212,10 @@ def encode(
         samples, arc = resample(points, options.spacing_m)
         vertices = locator.locate(samples, tol=options.tol)
         samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
+        collapsed, run_starts = _runs(vertices)
     else:
-        samples, arc, vertices = walk
-    collapsed, run_starts = _runs(vertices)
+        samples, arc, vertices, starts_array = walk
+        collapsed, run_starts = tuple(vertices[starts_array].tolist()), starts_array.tolist()
     if options.reduce_slack:
         reduced, origin = reduce_slack_with_origin(collapsed)
     else:
@@ -253,43 +259,47 @@ def _adjacency_csr(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray]:
 
 def _compiled_walk(
     points: np.ndarray, graph: SpatialGraph, locator: CellLocator, options: EncodeOptions
-) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Samples, arc lengths and vertices in one compiled call, or ``None`` to go step by step.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Samples, arc lengths, vertices and run starts in one compiled call, or ``None``.
 
     Only for the grid locator, and only when the cable needs none of the rarer steps (a sample
     in no cell within the plane tolerance, a crossing through an edge or corner, an error): then
     :func:`polyroute.halfspace_kernels.encode_walk` gives what resampling, location and the
-    refinement rounds of :func:`_refine` give, and the step-by-step path runs otherwise.
+    refinement rounds of :func:`_refine` give, and ``None`` sends the cable step by step.
     """
-    from polyroute import halfspace_kernels as kernels
     from polyroute.locate import GridLocator
 
     if not isinstance(locator, GridLocator) or locator.graph is not graph:
         return None
-    ptr, idx = _adjacency_csr(graph)
-    tol = options.tol
-    samples, arc, vertices, status = kernels.encode_walk(
-        np.ascontiguousarray(points),
-        float(options.spacing_m),
-        MAX_SAMPLES,
-        locator.T_board_world,
-        locator.T_world_board,
-        locator.work_lo,
-        locator.work_hi,
-        np.array([locator.lift_m, tol.penetration_m, tol.plane_m, tol.merge_m]),
-        np.array([_refine_rounds(options), REFINE_SPLIT], dtype=np.int64),
-        locator.grid_lo,
-        locator.voxel_m,
-        locator.dims,
-        locator.table,
-        locator.planes,
-        locator.plane_counts,
-        ptr,
-        idx,
+    key = ("walk", options.tol, options.max_refine_depth)
+    args = locator.derived.get(key)
+    if args is None:
+        tol = options.tol
+        ptr, idx = _adjacency_csr(graph)
+        args = locator.derived[key] = (
+            MAX_SAMPLES,
+            locator.T_board_world,
+            locator.T_world_board,
+            locator.work_lo,
+            locator.work_hi,
+            np.array([locator.lift_m, tol.penetration_m, tol.plane_m, tol.merge_m]),
+            np.array([_refine_rounds(options), REFINE_SPLIT], dtype=np.int64),
+            locator.grid_lo,
+            locator.voxel_m,
+            locator.dims,
+            locator.table,
+            locator.planes,
+            locator.plane_counts,
+            ptr,
+            idx,
+        )
+    kernels = locator.kernels
+    samples, arc, vertices, starts, status = kernels.encode_walk(
+        np.ascontiguousarray(points), float(options.spacing_m), *args
     )
     if status != kernels.WALK_DONE:
         return None
-    return samples, arc, vertices
+    return samples, arc, vertices, starts
 
 
 #: Each refinement round cuts every segment whose end cells are not adjacent into this many.

@@ -154,6 +154,13 @@ class SpatialGraph:
         self.check_vertex(vertex)
         if vertex == OUTSIDE:
             return self.outside_point()
+        cache = self.derived.setdefault("representative_points", {})
+        key = (int(vertex), float(height_m))
+        if key not in cache:
+            cache[key] = self._representative_point(int(vertex), float(height_m))
+        return cache[key].copy()
+
+    def _representative_point(self, vertex: int, height_m: float) -> np.ndarray:
         cell = self.cells[vertex]
         board_pts = transform_points(inverse(self.T_world_board), cell.vertices_m)
         centre = transform_points(inverse(self.T_world_board), cell.centroid_m[None])[0]

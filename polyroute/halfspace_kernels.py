@@ -49,9 +49,11 @@ _LOCATE_ONE_SIGNATURE = (
     f"{_GRID_ARGS})"
 )
 _ENCODE_SIGNATURE = (
-    f"Tuple(({_F2}, {_F1}, {_I1}, int64))({_F2}, float64, int64, {_F2}, {_F2}, {_F1}, {_F1}, "
+    f"Tuple(({_F2}, {_F1}, {_I1}, {_I1}, int64))({_F2}, float64, int64, {_F2}, {_F2}, {_F1}, "
+    f"{_F1}, "
     f"{_F1}, {_I1}, {_GRID_ARGS}, {_I1}, {_I1})"
 )
+_RUNS_SIGNATURE = f"{_I1}({_I1})"
 _PAIRS_SIGNATURE = f"void({_F2}, {_I1}, {_I1}, {_F3}, {_I1}, {_I1}, {_F1})"
 _CLEARANCE_ONE_SIGNATURE = f"float64(float64, float64, float64, {_F3}, {_I1}, {_F1}, float64)"
 _ROOMY_SIGNATURE = (
@@ -415,6 +417,25 @@ def _locate_one(
     return best
 
 
+@njit(_RUNS_SIGNATURE, cache=True, nogil=True, inline="always")
+def run_starts(vertices: np.ndarray) -> np.ndarray:
+    """Indices where a run of equal vertices begins (``0`` first)."""
+    n = vertices.shape[0]
+    count = 1 if n else 0
+    for k in range(1, n):
+        if vertices[k] != vertices[k - 1]:
+            count += 1
+    out = np.empty(count, dtype=np.int64)
+    if n:
+        out[0] = 0
+    w = 1
+    for k in range(1, n):
+        if vertices[k] != vertices[k - 1]:
+            out[w] = k
+            w += 1
+    return out
+
+
 @njit(_ENCODE_SIGNATURE, cache=True, nogil=True)
 def encode_walk(
     points_world: np.ndarray,
@@ -443,7 +464,8 @@ def encode_walk(
     samples. ``tolerances`` is ``(lift_m, below_tolerance_m, plane_m, merge_m)``, ``refine`` is
     ``(rounds, split)``.
 
-    Returns ``(samples, arc_length, vertices, status)``. :data:`WALK_FALLBACK` (and nothing
+    Returns ``(samples, arc_length, vertices, run_starts, status)``, ``run_starts`` the indices
+    where a run of equal vertices begins. :data:`WALK_FALLBACK` (and nothing
     else) when the cable needs what only the step-by-step encoder does: a sample in no cell
     within ``plane_m`` (inside a fixture, or in a sliver gap), below the board, a step still
     between non-adjacent cells after the rounds, zero length or too many samples.
@@ -453,7 +475,7 @@ def encode_walk(
     samples, arc, n = resample_polyline(points_world, spacing_m, max_samples)
     vertices = np.empty(max(n, 0), dtype=np.int64)
     if n <= 0:
-        return samples, arc, vertices, WALK_FALLBACK
+        return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
     for p in range(n):
         v = _locate_one(
             samples[p, 0],
@@ -474,7 +496,7 @@ def encode_walk(
             counts,
         )
         if v < -1:
-            return samples, arc, vertices, WALK_FALLBACK
+            return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
         vertices[p] = v
     for _ in range(rounds):
         n = vertices.shape[0]
@@ -492,7 +514,7 @@ def encode_walk(
                     long_bad[k] = True
                     n_long += 1
         if n_bad == 0:
-            return samples, arc, vertices, WALK_DONE
+            return samples, arc, vertices, run_starts(vertices), WALK_DONE
         if n_long == 0:
             break
         m = n + n_long * (split - 1)
@@ -531,12 +553,12 @@ def encode_walk(
                     counts,
                 )
                 if v < -1:
-                    return samples, arc, vertices, WALK_FALLBACK
+                    return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
                 new_vertices[w] = v
                 w += 1
         samples, arc, vertices = new_samples, new_arc, new_vertices
     for k in range(vertices.shape[0] - 1):
         a, b = vertices[k], vertices[k + 1]
         if a != b and not adjacent(a, b, adj_ptr, adj_idx):
-            return samples, arc, vertices, WALK_FALLBACK
-    return samples, arc, vertices, WALK_DONE
+            return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
+    return samples, arc, vertices, run_starts(vertices), WALK_DONE

@@ -62,7 +62,9 @@ class _Base:
     def __init__(self, graph: SpatialGraph) -> None:
         from polyroute import halfspace_kernels
 
-        self._kernels = halfspace_kernels
+        self.kernels = self._kernels = halfspace_kernels
+        #: per-caller constant arguments of the kernels, built once (see ``encoding``)
+        self.derived: dict[object, object] = {}
         self.graph = graph
         self.lift_m = _LIFT_M
         self.planes, self.plane_counts = _pad_planes(graph)

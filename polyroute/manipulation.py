@@ -377,23 +377,29 @@ def _expand(
     grasp: _Graspable,
 ) -> Iterator[ManipulationStep]:
     n = len(current.vertices)
+    # the action's own pick and place are computed only when a step needs them: the first
+    # step of a tunnel action is a free-end step, which needs neither
     if action.op == "insert":
-        i_at = min(i_next, n - 1)
-        lo = current.spans[max(i_at - 1, 0)][0]
-        pick_sample = grasp.best_near(
-            lo, current.spans[i_at][1], current.spans[i_at][0], enough_m=GRIPPER_ROOM_M
-        )
-        place = places.at(action.j)
         what = f"insert goal vertex {action.vertex_to} (j={action.j})"
     elif action.op == "remove":
-        pick_sample = grasp.best_in_span(current.spans[action.i], enough_m=GRIPPER_ROOM_M)
-        place = places.crossing(j_next)
         what = f"remove vertex {action.vertex_from} (i={action.i})"
     else:
-        pick_sample = grasp.best_in_span(current.spans[action.i], enough_m=GRIPPER_ROOM_M)
-        place = places.at(action.j)
         what = f"replace vertex {action.vertex_from} (i={action.i}) by {action.vertex_to}"
-    pick = _cable_point(current, grasp.nearest(pick_sample))
+
+    def move_pick() -> CablePoint:
+        if action.op == "insert":
+            i_at = min(i_next, n - 1)
+            lo = current.spans[max(i_at - 1, 0)][0]
+            sample = grasp.best_near(
+                lo, current.spans[i_at][1], current.spans[i_at][0], enough_m=GRIPPER_ROOM_M
+            )
+        else:
+            sample = grasp.best_in_span(current.spans[action.i], enough_m=GRIPPER_ROOM_M)
+        return _cable_point(current, grasp.nearest(sample))
+
+    def move_place() -> PlacePoint:
+        return places.crossing(j_next) if action.op == "remove" else places.at(action.j)
+
     before, after = _fixed_points(
         current, grasp, kept, action.i if action.i is not None else i_next - 0.5
     )
@@ -408,7 +414,7 @@ def _expand(
         )
 
     if k_total == 0:
-        yield step(0, "move", pick, place, what)
+        yield step(0, "move", move_pick(), move_place(), what)
         return
     # free the nearer end: at the head if the tunnel element sits in the first half
     i_ref = action.i if action.i is not None else min(i_next, n - 1)
@@ -451,7 +457,7 @@ def _expand(
             staging,
             f"free the cable end: lift element {element} out, lay it by the tunnel",
         )
-    yield step(k_total, "tunnel_move", gathered, place, f"tunnel move: {what}")
+    yield step(k_total, "tunnel_move", gathered, move_place(), f"tunnel move: {what}")
     for t, element in enumerate(reversed(order)):
         sample = grasp.best_in_span(current.spans[element], enough_m=GRIPPER_ROOM_M)
         back = PlacePoint(

@@ -409,7 +409,7 @@ def test_values_are_frozen():
     plan = plan_route([1, 2], [1, 3])
     with pytest.raises(dataclasses.FrozenInstanceError):
         plan.cost = 0
-    with pytest.raises(dataclasses.FrozenInstanceError):
+    with pytest.raises(AttributeError):
         plan.actions[0].op = "remove"
     assert plan.actions[1] == EditAction("replace", 1, 1, 2, 3, 1)
     assert hash(plan.actions[1]) == hash(EditAction("replace", 1, 1, 2, 3, 1))

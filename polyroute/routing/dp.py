@@ -300,6 +300,7 @@ def compiled_plan(
     *,
     directed: bool,
     backtrace: bool,
+    record: type = tuple,
 ) -> tuple[int, bool, list[Step] | None]:
     """Cost, orientation and backtrace by the compiled general-cost kernel.
 
@@ -313,6 +314,7 @@ def compiled_plan(
         insert: insert cost of each goal element.
         directed: use the goal as given only; else the cheaper orientation (a tie keeps it).
         backtrace: also return the steps.
+        record: the tuple type each step is built as (fields of :data:`Step`, in order).
 
     Returns:
         ``(cost, reversed, steps)``, ``steps`` in alignment order (``None`` without backtrace),
@@ -326,11 +328,16 @@ def compiled_plan(
     out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
     cost, rev, start = compiled.solve(data, n, m, directed, backtrace, dirs, out)
     del dirs
-    return cost, bool(rev), _steps(current, goal, rev, out, start) if backtrace else None
+    return cost, bool(rev), _steps(current, goal, rev, out, start, record) if backtrace else None
 
 
 def compiled_unit_plan(
-    current: tuple[int, ...], goal: tuple[int, ...], *, directed: bool, backtrace: bool
+    current: tuple[int, ...],
+    goal: tuple[int, ...],
+    *,
+    directed: bool,
+    backtrace: bool,
+    record: type = tuple,
 ) -> tuple[int, bool, list[Step] | None]:
     """:func:`compiled_plan` for unit costs, by the compiled bit-parallel kernel."""
     from polyroute.routing import compiled
@@ -345,22 +352,28 @@ def compiled_unit_plan(
     out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
     cost, rev, start = compiled.solve_unit(data, n, m, directed, backtrace, masks, vps, vns, out)
     del masks, vps, vns
-    return cost, bool(rev), _steps(current, goal, rev, out, start) if backtrace else None
+    return cost, bool(rev), _steps(current, goal, rev, out, start, record) if backtrace else None
 
 
 def _steps(
-    current: tuple[int, ...], goal: tuple[int, ...], rev: int, out: np.ndarray, start: int
+    current: tuple[int, ...],
+    goal: tuple[int, ...],
+    rev: int,
+    out: np.ndarray,
+    start: int,
+    record: type = tuple,
 ) -> list[Step]:
-    """The rows ``(op, i, j, cost)`` of a compiled backtrace as steps."""
+    """The rows ``(op, i, j, cost)`` of a compiled backtrace as steps of type ``record``."""
     used = goal[::-1] if rev else goal
     ops = _OPS
+    new = tuple.__new__
     steps: list[Step] = []
     append = steps.append
     for op, i, j, c in out[start:].tolist():
         if op == 2:
-            append(("remove", i, None, current[i], None, c))
+            append(new(record, ("remove", i, None, current[i], None, c)))
         elif op == 3:
-            append(("insert", None, j, None, used[j], c))
+            append(new(record, ("insert", None, j, None, used[j], c)))
         else:
-            append((ops[op], i, j, current[i], used[j], c))
+            append(new(record, (ops[op], i, j, current[i], used[j], c)))
     return steps

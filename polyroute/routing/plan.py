@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from operator import ne
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, NamedTuple, Protocol
 
 import numpy as np
 
@@ -39,9 +39,8 @@ class GraphLike(Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class EditAction:
-    """One step of an edit plan.
+class EditAction(NamedTuple):
+    """One step of an edit plan: an immutable record (a named tuple, so it also unpacks).
 
     Attributes:
         op: ``"keep"`` (matching elements, no action), ``"replace"``, ``"remove"`` or
@@ -61,24 +60,14 @@ class EditAction:
     cost: int
 
 
-def _actions(steps: list[dp.Step]) -> tuple[EditAction, ...]:
-    """Build the actions without the generated ``__init__`` (six ``object.__setattr__`` calls).
+_new_tuple = tuple.__new__
 
-    Same objects, about twice as fast, which matters for small plans.
-    """
-    new = object.__new__
-    out = []
-    for op, i, j, vertex_from, vertex_to, cost in steps:
-        action = new(EditAction)
-        fields = action.__dict__
-        fields["op"] = op
-        fields["i"] = i
-        fields["j"] = j
-        fields["vertex_from"] = vertex_from
-        fields["vertex_to"] = vertex_to
-        fields["cost"] = cost
-        out.append(action)
-    return tuple(out)
+
+def _actions(steps: list[dp.Step]) -> tuple[EditAction, ...]:
+    """The steps as actions (a step has the fields of an action, in order)."""
+    if steps and type(steps[0]) is EditAction:
+        return tuple(steps)  # type: ignore[arg-type]
+    return tuple([_new_tuple(EditAction, step) for step in steps])
 
 
 @dataclass(frozen=True, slots=True)
@@ -239,6 +228,9 @@ def _unit_cost(cur: tuple[int, ...], gol: tuple[int, ...], tunnels: frozenset[in
 
 
 def _check_known(graph: GraphLike, sequence: tuple[int, ...], name: str) -> None:
+    n_cells = getattr(graph, "n_cells", None)
+    if type(n_cells) is int and (not sequence or max(sequence) < n_cells):
+        return  # a spatial graph's vertices are -1..n_cells-1; entries are >= -1 already
     for k, vertex in enumerate(sequence):
         if not graph.has_vertex(vertex):
             known = sorted(int(v) for v in graph.vertices)
@@ -264,9 +256,13 @@ def _solve(
     unit = _unit_cost(cur, gol, tunnels)
     if (len(cur) + 1) * (len(gol) + 1) > PYTHON_MAX_CELLS:
         if unit:
-            return dp.compiled_unit_plan(cur, gol, directed=directed, backtrace=backtrace)
+            return dp.compiled_unit_plan(
+                cur, gol, directed=directed, backtrace=backtrace, record=EditAction
+            )
         remove, insert = element_costs(cur, tunnels), element_costs(gol, tunnels)
-        return dp.compiled_plan(cur, gol, remove, insert, directed=directed, backtrace=backtrace)
+        return dp.compiled_plan(
+            cur, gol, remove, insert, directed=directed, backtrace=backtrace, record=EditAction
+        )
     if unit:
         masks = dp.column_masks(cur, gol)
         n = len(cur)
