@@ -35,15 +35,15 @@ _TO_VOLUME_SIGNATURE = (
 )
 _PREPARE_SIGNATURE = f"int64({_F2}, {_F2}, {_F2}, {_F1}, {_F1}, float64, float64, {_F2}, int8[::1])"
 _GRID_BEST_SIGNATURE = (
-    f"Tuple((int64, float64))(float64, float64, float64, {_F1}, {_F1}, {_I1}, int64[:, ::1], "
+    f"Tuple((int64, float64))(float64, float64, float64, {_F1}, {_F1}, {_I1}, int32[:, ::1], "
     f"{_F3}, {_I1})"
 )
 _GRID_SIGNATURE = (
-    f"void({_F2}, int8[::1], {_F1}, {_F1}, {_I1}, int64[:, ::1], {_F3}, {_I1}, {_I1}, {_F1})"
+    f"void({_F2}, int8[::1], {_F1}, {_F1}, {_I1}, int32[:, ::1], {_F3}, {_I1}, {_I1}, {_F1})"
 )
 _RESAMPLE_SIGNATURE = f"Tuple(({_F2}, {_F1}, int64))({_F2}, float64, int64)"
 _ADJACENT_SIGNATURE = f"boolean(int64, int64, {_I1}, {_I1})"
-_GRID_ARGS = f"{_F1}, {_F1}, {_I1}, int64[:, ::1], {_F3}, {_I1}"
+_GRID_ARGS = f"{_F1}, {_F1}, {_I1}, int32[:, ::1], {_F3}, {_I1}"
 _LOCATE_ONE_SIGNATURE = (
     f"int64(float64, float64, float64, {_F2}, {_F2}, {_F1}, {_F1}, float64, float64, float64, "
     f"{_GRID_ARGS})"

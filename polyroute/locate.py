@@ -206,7 +206,7 @@ class _Base:
 
 
 class GridLocator(_Base):
-    """A uniform voxel grid over the cells' bounds lists the candidate cells.
+    """A uniform voxel grid over the cells' bounds lists the candidate cells (``int32``).
 
     Exact containment then decides, vectorised over (point, candidate) pairs and planes.
     """
@@ -286,7 +286,7 @@ class GridLocator(_Base):
         keep = lower <= best_upper + 1e-9
         voxel, cell = voxel[keep], cell[keep]
         rank = np.arange(len(voxel)) - np.searchsorted(voxel, voxel)  # position within the row
-        pruned = np.full_like(table, -1)
+        pruned = np.full((len(table), int(rank.max(initial=0)) + 1), -1, dtype=np.int32)
         pruned[voxel, rank] = cell
         return pruned
 

@@ -14,7 +14,9 @@ move, and ``k`` steps laying the freed part back. No pick point lies in a tunnel
 
 from __future__ import annotations
 
+import math
 import time
+import weakref
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal
@@ -112,6 +114,19 @@ class ManipulationPlan:
         return len(self.steps)
 
 
+#: Per goal configuration: its samples and spans in each orientation with their clearances.
+_GOAL_VIEWS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _unit_tangent(samples_m: np.ndarray, sample: int) -> np.ndarray:
+    """Unit direction of a polyline at ``sample`` (central difference)."""
+    a, b = max(sample - 1, 0), min(sample + 1, len(samples_m) - 1)
+    (xa, ya, za), (xb, yb, zb) = samples_m[a].tolist(), samples_m[b].tolist()
+    dx, dy, dz = xb - xa, yb - ya, zb - za
+    norm = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
+    return np.array([dx / norm, dy / norm, dz / norm])
+
+
 class _Goal:
     """Place points from goal points (a Configuration) or from the goal sequence alone."""
 
@@ -120,18 +135,25 @@ class _Goal:
     ) -> None:
         self.graph, self.plan, self.height_m = graph, plan, height_m
         self.config = goal
-        if goal is not None and plan.reversed:
-            n = len(goal.samples_m)
-            self.spans = [(n - b, n - a) for a, b in reversed(goal.spans)]
-            self.samples = np.ascontiguousarray(goal.samples_m[::-1])
-        elif goal is not None:
-            self.spans, self.samples = list(goal.spans), goal.samples_m
         self._room: _RoomySearch | None = None
+        if goal is None:
+            return
+        # a closed loop keeps its goal: its orientation and the clearances found on it are
+        # kept with it (weakly, per graph), so later plans to the same goal reuse them
+        cache = _GOAL_VIEWS.setdefault(goal, {})
+        key = (id(graph), plan.reversed)
+        if key not in cache or cache[key][0] is not graph:
+            if plan.reversed:
+                n = len(goal.samples_m)
+                spans = [(n - b, n - a) for a, b in reversed(goal.spans)]
+                samples = np.ascontiguousarray(goal.samples_m[::-1])
+            else:
+                spans, samples = list(goal.spans), goal.samples_m
+            cache[key] = (graph, spans, samples, _RoomySearch(graph, samples, None))
+        _, self.spans, self.samples, self._room = cache[key]
 
     def _tangent(self, sample: int) -> np.ndarray:
-        a, b = max(sample - 1, 0), min(sample + 1, len(self.samples) - 1)
-        d = self.samples[b] - self.samples[a]
-        return d / max(float(np.linalg.norm(d)), 1e-12)
+        return _unit_tangent(self.samples, sample)
 
     @property
     def _clearance(self) -> np.ndarray:
@@ -242,12 +264,13 @@ class _RoomySearch:
         n = len(self.samples_m)
         self.eligible = np.ones(n, dtype=bool) if eligible is None else eligible
         self.known = np.full(n, np.nan)
+        from polyroute import halfspace_kernels
+
+        self._kernel = halfspace_kernels.nearest_roomy
 
     def nearest(self, lo: int, hi: int, target: int, enough_m: float) -> tuple[int, bool]:
         """See :func:`polyroute.halfspace_kernels.nearest_roomy`."""
-        from polyroute import halfspace_kernels
-
-        k, roomy = halfspace_kernels.nearest_roomy(
+        k, roomy = self._kernel(
             self.samples_m,
             self.eligible,
             self.known,
@@ -267,7 +290,7 @@ class _Graspable:
     """Samples of the current cable that a gripper coming from above can reach."""
 
     def __init__(self, config: Configuration, graph: SpatialGraph) -> None:
-        mask = graph.graspable_mask[config.sample_vertices + 1]
+        mask = self.mask = graph.graspable_mask[config.sample_vertices + 1]
         self.samples = np.flatnonzero(mask)
         if not len(self.samples):
             raise ManipulationError("no sample of the cable lies in a cell reachable from above")
@@ -296,6 +319,8 @@ class _Graspable:
 
     def nearest(self, sample: int) -> int:
         """The graspable sample nearest ``sample`` (the earlier one on a tie)."""
+        if 0 <= sample < len(self.mask) and self.mask[sample]:
+            return sample
         k = int(np.searchsorted(self.samples, sample))
         options = self.samples[max(k - 1, 0) : k + 1]
         return int(options[np.argmin(np.abs(options - sample))])
