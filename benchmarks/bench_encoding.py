@@ -1,19 +1,39 @@
-"""Encoding time for 100, 1,000 and 10,000 points, per location method, and next_action.
+"""Encoding time for 100, 1,000 and 10,000 points, per path, and the closed-loop next_action.
 
-Run: ``python benchmarks/bench_encoding.py``. Cables are random walks through the bundled
-board's graph realised as polylines, resampled to the stated number of input points; the
-encoder's own resampling step is set so that it keeps that many samples. Medians of repeated
-runs, both methods side by side in one run.
+Run: ``python benchmarks/bench_encoding.py`` (about a minute). With ``--baseline DIR`` (a
+directory holding another checkout's ``polyroute`` package, e.g. from
+``git archive <commit> polyroute | tar -x -C DIR``) that version is timed in the same run,
+interleaved call by call with ours, on its own decomposition of the same scene, and its
+configurations are checked to be the same as ours.
+
+Cables are random walks through the bundled board's graph realised as polylines, resampled to
+the stated number of input points; the encoder's own resampling step is set so that it keeps
+that many samples. Columns (medians of repeated runs, all paths interleaved in one run):
+
+* ``compiled``: the default, ``encode`` with the grid locator, resampling, location and
+  refinement in one compiled call (``EncodeOptions.fast_path``);
+* ``steps``: the same grid locator, step by step (``fast_path=False``): numpy resampling,
+  compiled location, refinement rounds in numpy;
+* ``fcl``: python-fcl's AABB tree as the broad phase, step by step;
+* ``before``: the ``--baseline`` checkout's default ``encode``.
+
+``next_action`` (encode a 500-point cable, plan to the goal, map the first step) is timed on the
+bundled current cable for the bundled goal (whose first action is a tunnel action) and for a goal
+without tunnels, with the three stages timed inside the same loop. The host line gives the
+median of ``sum(range(1000))`` in this process: this machine's speed varies from run to run, and
+that number says how fast it was during this one.
 """
 
 from __future__ import annotations
 
+import argparse
+import importlib
 import statistics
 import sys
 import tempfile
 import time
-from functools import partial
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -21,71 +41,202 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from machine import describe  # noqa: E402
 
-from polyroute.cables import cable_through_walk, random_cable_walk  # noqa: E402
-from polyroute.decomposition import decompose  # noqa: E402
-from polyroute.encoding import EncodeOptions, encode, read_cable, resample  # noqa: E402
-from polyroute.graph import build_graph  # noqa: E402
-from polyroute.locate import locator_for  # noqa: E402
-from polyroute.manipulation import next_action  # noqa: E402
-from polyroute.scene import load_scene  # noqa: E402
+from polyroute.routing import plan_route  # noqa: E402
+
+MODULES = ("scene", "decomposition", "graph", "encoding", "manipulation", "cables", "locate")
 
 
-def median_time(fn, repeats: int) -> float:
-    fn()
-    times = []
+def load(directory: str | None) -> SimpleNamespace:
+    """The pipeline modules of the ``polyroute`` package in ``directory`` (ours if ``None``).
+
+    A baseline's modules are imported under the name ``polyroute`` and then removed from
+    ``sys.modules`` (its functions keep their own module globals); ours are restored.
+    """
+    if directory is None:
+        return SimpleNamespace(
+            **{m: importlib.import_module(f"polyroute.{m}") for m in MODULES}, name="ours"
+        )
+    ours = {k: v for k, v in sys.modules.items() if k == "polyroute" or k.startswith("polyroute.")}
+    for k in ours:
+        del sys.modules[k]
+    sys.path.insert(0, directory)
+    try:
+        modules = {m: importlib.import_module(f"polyroute.{m}") for m in MODULES}
+        root = Path(modules["encoding"].__file__).resolve()
+        if not root.is_relative_to(Path(directory).resolve()):
+            raise SystemExit(f"--baseline {directory}: no polyroute package there")
+    finally:
+        sys.path.remove(directory)
+        for k in [k for k in sys.modules if k == "polyroute" or k.startswith("polyroute.")]:
+            del sys.modules[k]
+        sys.modules.update(ours)
+    return SimpleNamespace(**modules, name="before")
+
+
+def setup(pkg: SimpleNamespace, cache_dir: str) -> SimpleNamespace:
+    """Scene, graph (with its grid and fcl locators built) and cables for one package."""
+    scene = pkg.scene.load_scene("nist_board")
+    graph = pkg.graph.build_graph(pkg.decomposition.decompose(scene, cache_dir=cache_dir), scene)
+    for method in ("grid", "fcl"):
+        pkg.locate.locator_for(graph, method)  # built once per graph, outside the timings
+    return SimpleNamespace(pkg=pkg, scene=scene, graph=graph)
+
+
+def interleaved(fns: dict[str, object], repeats: int) -> dict[str, list[float]]:
+    """Run every function once per round, ``repeats`` rounds; times in seconds."""
+    for fn in fns.values():
+        fn()  # warm-up (compilation, caches)
+    times: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(repeats):
+        for key, fn in fns.items():
+            t = time.perf_counter()
+            fn()
+            times[key].append(time.perf_counter() - t)
+    return times
+
+
+def host_speed_us() -> float:
+    times = []
+    for _ in range(200):
         t = time.perf_counter()
-        fn()
+        sum(range(1000))
         times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    return statistics.median(times) * 1e6
+
+
+def encoding_table(ours: SimpleNamespace, before: SimpleNamespace | None) -> None:
+    enc = ours.pkg.encoding
+    cables = ours.pkg.cables
+    rng = np.random.default_rng(0)
+    polyline = cables.cable_through_walk(
+        ours.graph, cables.random_cable_walk(ours.graph, rng, min_cells=12)
+    )
+    length = float(np.linalg.norm(np.diff(polyline, axis=0), axis=1).sum())
+    print(f"scene    : nist_board, {len(ours.graph.cells)} cells; cable {length:.3f} m")
+    print()
+    head = f"{'points':>7} {'compiled':>9} {'steps':>9} {'fcl':>9} {'steps/c':>8} {'fcl/c':>7}"
+    if before is not None:
+        head += f" {'before':>9} {'before/c':>9}"
+    print("encode, median ms")
+    print(head + f" {'us/point':>9}")
+    for n in (100, 1_000, 10_000):
+        points, _ = enc.resample(polyline, length / (n - 1))
+        spacing = length / (n - 1)
+        fns = {
+            "compiled": lambda p=points, s=spacing: enc.encode(
+                p, ours.graph, options=enc.EncodeOptions(spacing_m=s)
+            ),
+            "steps": lambda p=points, s=spacing: enc.encode(
+                p, ours.graph, options=enc.EncodeOptions(spacing_m=s, fast_path=False)
+            ),
+            "fcl": lambda p=points, s=spacing: enc.encode(
+                p, ours.graph, options=enc.EncodeOptions(spacing_m=s, method="fcl")
+            ),
+        }
+        if before is not None:
+            fns["before"] = lambda p=points, s=spacing, e=before.pkg.encoding: e.encode(
+                p, before.graph, options=e.EncodeOptions(spacing_m=s)
+            )
+            ours_v = fns["compiled"]().vertices
+            if fns["before"]().vertices != ours_v:
+                raise SystemExit(f"{n} points: the baseline encodes the cable differently")
+        repeats = 30 if n <= 1000 else 6
+        t = {k: statistics.median(v) * 1e3 for k, v in interleaved(fns, repeats).items()}
+        row = (
+            f"{n:>7} {t['compiled']:>9.3f} {t['steps']:>9.3f} {t['fcl']:>9.2f} "
+            f"{t['steps'] / t['compiled']:>8.1f} {t['fcl'] / t['compiled']:>7.0f}"
+        )
+        if before is not None:
+            row += f" {t['before']:>9.3f} {t['before'] / t['compiled']:>9.1f}"
+        print(row + f" {t['compiled'] / n * 1e3:>9.2f}")
+
+
+def loop_case(side: SimpleNamespace, goal_points: np.ndarray | None):
+    """(current 500-point cable, goal configuration) on one package's graph."""
+    enc = side.pkg.encoding
+    cur = enc.read_cable(side.scene.folder / "cables" / "current.csv")
+    cur_len = float(np.linalg.norm(np.diff(cur, axis=0), axis=1).sum())
+    cur500, _ = enc.resample(cur, cur_len / 499)
+    if goal_points is None:
+        goal_points = enc.read_cable(side.scene.folder / "cables" / "goal.csv")
+    return cur500, enc.encode(goal_points, side.graph)
+
+
+def next_action_table(ours: SimpleNamespace, before: SimpleNamespace | None) -> None:
+    cables = ours.pkg.cables
+    walk_rng = np.random.default_rng(1)
+    walk = cables.random_cable_walk(ours.graph, walk_rng)
+    while any(ours.graph.is_tunnel(v) for v in walk):
+        walk = cables.random_cable_walk(ours.graph, walk_rng)
+    simple = cables.cable_through_walk(ours.graph, walk)
+    print()
+    print("next_action, 500-point cable, median ms (p95); stages timed inside the same loop")
+    head = f"{'goal':<28} {'next_action':>14} {'encode':>8} {'plan':>8} {'mapping':>8}"
+    if before is not None:
+        head += f" {'before':>14} {'before/ours':>12}"
+    print(head)
+    for label, goal_points in (("bundled goal (tunnel move)", None), ("no tunnels", simple)):
+        print(next_action_row(label, goal_points, ours, before))
+
+
+def next_action_row(
+    label: str,
+    goal_points: np.ndarray | None,
+    ours: SimpleNamespace,
+    before: SimpleNamespace | None,
+) -> str:
+    cur500, goal = loop_case(ours, goal_points)
+    manip = ours.pkg.manipulation
+    stages: dict[str, list[float]] = {"encode": [], "plan": [], "mapping": []}
+
+    def chain() -> None:
+        t0 = time.perf_counter()
+        config = ours.pkg.encoding.encode(cur500, ours.graph)
+        t1 = time.perf_counter()
+        edit = plan_route(config.vertices, goal.vertices, graph=ours.graph)
+        t2 = time.perf_counter()
+        manip.manipulation_plan(
+            edit, ours.graph, current_points=config, goal_points=goal, max_actions=1, max_steps=1
+        )
+        t3 = time.perf_counter()
+        for key, dt in zip(stages, (t1 - t0, t2 - t1, t3 - t2), strict=True):
+            stages[key].append(dt)
+
+    fns = {"ours": lambda: manip.next_action(cur500, goal, ours.graph), "chain": chain}
+    if before is not None:
+        b_cur, b_goal = loop_case(before, goal_points)
+        fns["before"] = lambda: before.pkg.manipulation.next_action(b_cur, b_goal, before.graph)
+        a, b = fns["ours"]().step, fns["before"]().step
+        if (a is None) != (b is None) or (a is not None and (a.name, a.phase) != (b.name, b.phase)):
+            raise SystemExit(f"{label}: the baseline's first step differs from ours")
+    t = interleaved(fns, 300)
+    ms = {k: statistics.median(v) * 1e3 for k, v in t.items()}
+    p95 = np.percentile(t["ours"], 95) * 1e3
+    st = {k: statistics.median(v) * 1e3 for k, v in stages.items()}
+    row = (
+        f"{label:<28} {ms['ours']:>7.3f} ({p95:.2f}) {st['encode']:>8.3f} {st['plan']:>8.3f} "
+        f"{st['mapping']:>8.3f}"
+    )
+    if before is not None:
+        bp95 = np.percentile(t["before"], 95) * 1e3
+        row += f" {ms['before']:>7.3f} ({bp95:.2f}) {ms['before'] / ms['ours']:>12.1f}"
+    return row
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", metavar="DIR", help="time this checkout's encoder too")
+    args = parser.parse_args()
     print(describe())
-    scene = load_scene("nist_board")
+    ours_pkg = load(None)
+    before_pkg = load(args.baseline) if args.baseline else None
     with tempfile.TemporaryDirectory() as tmp:
-        d = decompose(scene, cache_dir=tmp)
-    graph = build_graph(d, scene)
-    for method in ("grid", "fcl"):
-        locator_for(graph, method)  # built once per graph, outside the timings
-    rng = np.random.default_rng(0)
-    polyline = cable_through_walk(graph, random_cable_walk(graph, rng, min_cells=12))
-    length = float(np.linalg.norm(np.diff(polyline, axis=0), axis=1).sum())
-    print(f"scene    : nist_board, {len(graph.cells)} cells; cable {length:.3f} m")
-    print()
-    print(f"{'points':>7} {'grid ms':>9} {'fcl ms':>9} {'fcl/grid':>9} {'us/point grid':>14}")
-    previous = None
-    for n in (100, 1_000, 10_000):
-        points, _ = resample(polyline, length / (n - 1))
-        options = {m: EncodeOptions(spacing_m=length / (n - 1), method=m) for m in ("grid", "fcl")}
-        repeats = 50 if n <= 1000 else 10
-        grid = median_time(partial(encode, points, graph, options=options["grid"]), repeats)
-        fcl = median_time(
-            partial(encode, points, graph, options=options["fcl"]), max(repeats // 5, 3)
-        )
-        growth = "" if previous is None else f"   x{grid / previous:.1f} for x10 points"
-        previous = grid
-        print(
-            f"{n:>7} {grid * 1e3:>9.3f} {fcl * 1e3:>9.3f} {fcl / grid:>9.1f} "
-            f"{grid / n * 1e6:>14.2f}{growth}"
-        )
-    print()
-    cur = read_cable(scene.folder / "cables" / "current.csv")
-    goal = encode(read_cable(scene.folder / "cables" / "goal.csv"), graph)
-    cur_len = float(np.linalg.norm(np.diff(cur, axis=0), axis=1).sum())
-    cur500, _ = resample(cur, cur_len / 499)
-    # a goal without tunnel moves: the current cable with its middle re-routed
-    walk_rng = np.random.default_rng(1)
-    walk = random_cable_walk(graph, walk_rng)
-    while any(graph.is_tunnel(v) for v in walk):
-        walk = random_cable_walk(graph, walk_rng)
-    simple = encode(cable_through_walk(graph, walk), graph)
-    for label, target in (("bundled goal (tunnel move)", goal), ("goal without tunnels", simple)):
-        times = [next_action(cur500, target, graph).time_s for _ in range(200)]
-        print(
-            f"next_action, 500-point cable, {label}: median {statistics.median(times) * 1e3:.3f}"
-            f" ms, p95 {np.percentile(times, 95) * 1e3:.3f} ms"
-        )
+        ours = setup(ours_pkg, tmp)
+        before = setup(before_pkg, tmp + "/before") if before_pkg else None
+    print(f"host     : sum(range(1000)) takes {host_speed_us():.1f} us in this process")
+    encoding_table(ours, before)
+    next_action_table(ours, before)
+    print(f"host     : sum(range(1000)) takes {host_speed_us():.1f} us at the end")
 
 
 if __name__ == "__main__":
