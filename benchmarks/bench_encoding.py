@@ -75,7 +75,10 @@ def load(directory: str | None) -> SimpleNamespace:
 
 def setup(pkg: SimpleNamespace, cache_dir: str) -> SimpleNamespace:
     """Scene, graph (with its grid and fcl locators built) and cables for one package."""
-    scene = pkg.scene.load_scene("nist_board")
+    # the scene file of our checkout (a baseline package has no meshes/ folder beside it)
+    scene = pkg.scene.load_scene(
+        str(importlib.import_module("polyroute.scene").resolve_scene_path("nist_board"))
+    )
     graph = pkg.graph.build_graph(pkg.decomposition.decompose(scene, cache_dir=cache_dir), scene)
     for method in ("grid", "fcl"):
         pkg.locate.locator_for(graph, method)  # built once per graph, outside the timings

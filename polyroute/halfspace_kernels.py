@@ -57,7 +57,8 @@ _RUNS_SIGNATURE = f"{_I1}({_I1})"
 _PAIRS_SIGNATURE = f"void({_F2}, {_I1}, {_I1}, {_F3}, {_I1}, {_I1}, {_F1})"
 _CLEARANCE_ONE_SIGNATURE = f"float64(float64, float64, float64, {_F3}, {_I1}, {_F1}, float64)"
 _ROOMY_SIGNATURE = (
-    f"Tuple((int64, boolean))({_F2}, boolean[::1], {_F1}, int64, int64, int64, float64, {_F3}, "
+    f"Tuple((int64, boolean))({_F2}, {_I1}, boolean[::1], {_F1}, int64, int64, int64, float64, "
+    f"{_F3}, "
     f"{_I1}, {_F1}, float64)"
 )
 _CLEARANCE_SIGNATURE = f"void({_F2}, {_F3}, {_I1}, {_F1}, float64, {_F1})"
@@ -282,7 +283,8 @@ def clearance(
 @njit(_ROOMY_SIGNATURE, cache=True, nogil=True)
 def nearest_roomy(
     points: np.ndarray,
-    eligible: np.ndarray,
+    labels: np.ndarray,
+    label_ok: np.ndarray,
     known: np.ndarray,
     lo: int,
     hi: int,
@@ -294,6 +296,8 @@ def nearest_roomy(
     below_m: float,
 ) -> tuple[int, bool]:
     """The eligible point of ``[lo, hi)`` nearest ``target`` whose clearance is ``>= enough_m``.
+
+    Point ``k`` is eligible when ``label_ok[labels[k] + 1]`` (labels are vertices, ``-1`` and up).
 
     Returns ``(index, True)``; the lower index on a tie. Without such a point, ``(index, False)``
     for the eligible point with the largest clearance (the lowest index on a tie), and
@@ -309,7 +313,7 @@ def nearest_roomy(
     for d in range(reach + 1):
         for side in range(2 if d > 0 else 1):
             k = target - d if side == 0 else target + d
-            if k < lo or k >= hi or not eligible[k]:
+            if k < lo or k >= hi or not label_ok[labels[k] + 1]:
                 continue
             if np.isnan(known[k]):
                 known[k] = clearance_one(
@@ -319,7 +323,7 @@ def nearest_roomy(
                 return k, True
     best = -1
     for k in range(lo, hi):
-        if eligible[k] and (best < 0 or known[k] > known[best]):
+        if label_ok[labels[k] + 1] and (best < 0 or known[k] > known[best]):
             best = k
     return best, False
 

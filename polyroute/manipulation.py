@@ -149,7 +149,8 @@ class _Goal:
                 samples = np.ascontiguousarray(goal.samples_m[::-1])
             else:
                 spans, samples = list(goal.spans), goal.samples_m
-            cache[key] = (graph, spans, samples, _RoomySearch(graph, samples, None))
+            vertices = goal.sample_vertices[::-1] if plan.reversed else goal.sample_vertices
+            cache[key] = (graph, spans, samples, _RoomySearch(graph, samples, vertices, None))
         _, self.spans, self.samples, self._room = cache[key]
 
     def _tangent(self, sample: int) -> np.ndarray:
@@ -254,25 +255,35 @@ def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray
 
 
 class _RoomySearch:
-    """Finds samples of one cable with room for the gripper, computing clearances lazily."""
+    """Finds samples of one cable with room for the gripper, computing clearances lazily.
+
+    Sample ``k`` is eligible when ``vertex_ok[vertices[k] + 1]`` (every sample without a mask).
+    """
 
     def __init__(
-        self, graph: SpatialGraph, samples_m: np.ndarray, eligible: np.ndarray | None
+        self,
+        graph: SpatialGraph,
+        samples_m: np.ndarray,
+        vertices: np.ndarray,
+        vertex_ok: np.ndarray | None,
     ) -> None:
-        self.planes, self.counts, self.tops = _piece_planes(graph)
-        self.samples_m = np.ascontiguousarray(samples_m, dtype=float)
-        n = len(self.samples_m)
-        self.eligible = np.ones(n, dtype=bool) if eligible is None else eligible
-        self.known = np.full(n, np.nan)
         from polyroute import halfspace_kernels
 
+        self.planes, self.counts, self.tops = _piece_planes(graph)
+        self.samples_m = np.ascontiguousarray(samples_m, dtype=float)
+        self.vertices = np.ascontiguousarray(vertices, dtype=np.int64)
+        self.vertex_ok = (
+            np.ones(len(graph.cells) + 1, dtype=bool) if vertex_ok is None else vertex_ok
+        )
+        self.known = np.full(len(self.samples_m), np.nan)
         self._kernel = halfspace_kernels.nearest_roomy
 
     def nearest(self, lo: int, hi: int, target: int, enough_m: float) -> tuple[int, bool]:
         """See :func:`polyroute.halfspace_kernels.nearest_roomy`."""
         k, roomy = self._kernel(
             self.samples_m,
-            self.eligible,
+            self.vertices,
+            self.vertex_ok,
             self.known,
             lo,
             hi,
@@ -290,12 +301,22 @@ class _Graspable:
     """Samples of the current cable that a gripper coming from above can reach."""
 
     def __init__(self, config: Configuration, graph: SpatialGraph) -> None:
-        mask = self.mask = graph.graspable_mask[config.sample_vertices + 1]
-        self.samples = np.flatnonzero(mask)
-        if not len(self.samples):
-            raise ManipulationError("no sample of the cable lies in a cell reachable from above")
         self.config, self.graph = config, graph
-        self.room = _RoomySearch(graph, config.samples_m, mask)
+        self.vertex_ok = graph.graspable_mask
+        self.room = _RoomySearch(graph, config.samples_m, config.sample_vertices, self.vertex_ok)
+        self._samples: np.ndarray | None = None
+
+    @property
+    def samples(self) -> np.ndarray:
+        """Indices of the graspable samples, increasing."""
+        if self._samples is None:
+            mask = self.vertex_ok[self.config.sample_vertices + 1]
+            self._samples = np.flatnonzero(mask)
+            if not len(self._samples):
+                raise ManipulationError(
+                    "no sample of the cable lies in a cell reachable from above"
+                )
+        return self._samples
 
     def best_near(self, a: int, b: int, target: int, *, enough_m: float) -> int:
         """The graspable sample of ``[a, b)`` nearest ``target`` with room for the gripper."""
@@ -319,7 +340,8 @@ class _Graspable:
 
     def nearest(self, sample: int) -> int:
         """The graspable sample nearest ``sample`` (the earlier one on a tie)."""
-        if 0 <= sample < len(self.mask) and self.mask[sample]:
+        vertices = self.config.sample_vertices
+        if 0 <= sample < len(vertices) and self.vertex_ok[vertices[sample] + 1]:
             return sample
         k = int(np.searchsorted(self.samples, sample))
         options = self.samples[max(k - 1, 0) : k + 1]
