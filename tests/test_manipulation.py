@@ -132,3 +132,73 @@ def test_next_action(nist):
     # matched already: no step
     done = next_action(current.samples_m, current.vertices, g)
     assert done.step is None and done.edit_plan.cost == 0
+
+
+def _clearance_by_numpy(graph, points):
+    # every fixture piece whose top reaches the point counts; its value is the largest plane value
+    values = []
+    for _, piece in graph.fixture_pieces:
+        v = (points @ piece.equations[:, :3].T + piece.equations[:, 3]).max(axis=1)
+        top = piece.vertices_m[:, 2].max()
+        values.append(np.where(top > points[:, 2] - 1e-4, v, np.inf))
+    return np.min(values, axis=0)
+
+
+@SETTINGS
+@given(
+    seed=st.integers(0, 5000),
+    lo=st.integers(-5, 400),
+    width=st.integers(0, 120),
+    target=st.integers(-10, 420),
+    enough_mm=st.floats(0, 40),
+)
+def test_roomy_search_matches_its_definition(nist, seed, lo, width, target, enough_mm):
+    # the compiled outward search against the plain definition: among the graspable samples of
+    # [lo, hi), the one nearest the target with clearance >= enough (lower index on a tie), else
+    # the one with the most clearance (lowest index on a tie), else none
+    from polyroute.manipulation import _RoomySearch, fixture_clearance_m
+
+    g = nist.graph
+    config, _ = random_pair(g, seed)
+    ok = g.graspable_mask
+    search = _RoomySearch(g, config.samples_m, config.sample_vertices, ok)
+    enough = enough_mm / 1000
+    k, roomy = search.nearest(lo, lo + width, target, enough)
+    n = len(config.samples_m)
+    index = np.arange(max(lo, 0), min(lo + width, n))
+    index = index[ok[config.sample_vertices[index] + 1]]
+    clearance = _clearance_by_numpy(g, config.samples_m[index])
+    assert np.allclose(clearance, fixture_clearance_m(g, config.samples_m[index]))
+    if not len(index):
+        assert (k, roomy) == (-1, False)
+        return
+    has_room = index[clearance >= enough]
+    if len(has_room):
+        assert roomy and k == has_room[np.argmin(np.abs(has_room - target))]
+    else:
+        assert not roomy and k == index[np.argmax(clearance)]
+    # only the clearances the search needed were computed, and those are right
+    done = ~np.isnan(search.known)
+    assert np.allclose(search.known[done], fixture_clearance_m(g, config.samples_m[done]))
+
+
+def test_roomy_search_breaks_ties_towards_the_lower_index(nist):
+    # a sample whose clearance is a strict local minimum: with "enough" between its clearance
+    # and its neighbours', both neighbours qualify at distance 1; the lower one wins, as in
+    # the definition (argmin over increasing indices)
+    from polyroute.manipulation import _RoomySearch, fixture_clearance_m
+
+    g = nist.graph
+    found = 0
+    for seed in range(40):
+        config, _ = random_pair(g, seed)
+        c = fixture_clearance_m(g, config.samples_m)
+        ok = g.graspable_mask[config.sample_vertices + 1]
+        for t in range(1, len(c) - 1):
+            if ok[t - 1 : t + 2].all() and np.isfinite(c[t - 1 : t + 2]).all():
+                if c[t] < min(c[t - 1], c[t + 1]):
+                    enough = (c[t] + min(c[t - 1], c[t + 1])) / 2
+                    search = _RoomySearch(g, config.samples_m, config.sample_vertices, None)
+                    assert search.nearest(0, len(c), t, enough) == (t - 1, True)
+                    found += 1
+    assert found >= 3
