@@ -121,7 +121,7 @@ def python_plan(current, goal, tunnels, directed):
 
 def compiled_plan(current, goal, tunnels, directed, backtrace=True):
     problem = Problem.build(tuple(current), tuple(goal), tunnels)
-    return dp.compiled_plan(
+    result = dp.compiled_plan(
         problem.current,
         problem.goal,
         problem.remove,
@@ -129,6 +129,11 @@ def compiled_plan(current, goal, tunnels, directed, backtrace=True):
         directed=directed,
         backtrace=backtrace,
     )
+    # the kernel that computes the element costs itself gives the same plan
+    assert result == dp.compiled_tunnel_plan(
+        problem.current, problem.goal, frozenset(tunnels), directed=directed, backtrace=backtrace
+    )
+    return result
 
 
 @profile(60)

@@ -39,6 +39,7 @@ _FILL_SIGNATURE = f"int64({_I64}, {_I64}, {_I64}, {_I64}, uint8[:, ::1], boolean
 _SOLVE_SIGNATURE = (
     f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[:, ::1], int64[:, ::1])"
 )
+_ELEMENT_COST_SIGNATURE = f"int64(int64, int64, int64, {_I64})"
 _U64_2D = "uint64[:, ::1]"
 _MASKS_SIGNATURE = f"void({_I64}, {_I64}, {_U64_2D})"
 _BITS_SIGNATURE = f"int64({_U64_2D}, int64, boolean, {_U64_2D}, {_U64_2D}, boolean)"
@@ -219,6 +220,40 @@ def solve(
             out[k, 2] = j
             out[k, 3] = 0 if d == KEEP else rem[i] + ins[j] - 1
     return cost, rev, k
+
+
+@njit(_ELEMENT_COST_SIGNATURE, cache=True, nogil=True)
+def element_cost(vertex: int, k: int, length: int, tunnels: np.ndarray) -> int:
+    """``1 + 2 * min(k, length - 1 - k)`` for a vertex in the sorted ``tunnels``, else 1."""
+    t = np.searchsorted(tunnels, vertex)
+    if t < tunnels.shape[0] and tunnels[t] == vertex:
+        return 1 + 2 * min(k, length - 1 - k)
+    return 1
+
+
+@njit(_SOLVE_SIGNATURE, cache=True, nogil=True)
+def solve_tunnels(
+    data: np.ndarray,
+    n: int,
+    m: int,
+    directed: bool,
+    backtrace: bool,
+    dirs: np.ndarray,
+    out: np.ndarray,
+) -> tuple[int, int, int]:
+    """:func:`solve` with the element costs computed here from the tunnel vertices.
+
+    ``data`` is ``current (n), goal (m), tunnel vertices (sorted)``; the costs are those of
+    :func:`polyroute.routing.cost.element_costs`.
+    """
+    tunnels = data[n + m :]
+    full = np.empty(2 * (n + m), dtype=np.int64)
+    full[: n + m] = data[: n + m]
+    for k in range(n):
+        full[n + m + k] = element_cost(data[k], k, n, tunnels)
+    for k in range(m):
+        full[2 * n + m + k] = element_cost(data[n + k], k, m, tunnels)
+    return solve(full, n, m, directed, backtrace, dirs, out)
 
 
 @njit("int64(uint64)", cache=True, nogil=True)

@@ -331,6 +331,27 @@ def compiled_plan(
     return cost, bool(rev), _steps(current, goal, rev, out, start, record) if backtrace else None
 
 
+def compiled_tunnel_plan(
+    current: tuple[int, ...],
+    goal: tuple[int, ...],
+    tunnels: frozenset[int],
+    *,
+    directed: bool,
+    backtrace: bool,
+    record: type = tuple,
+) -> tuple[int, bool, list[Step] | None]:
+    """:func:`compiled_plan` with the element costs computed in the kernel from ``tunnels``."""
+    from polyroute.routing import compiled
+
+    n, m = len(current), len(goal)
+    data = np.array([*current, *goal, *sorted(tunnels)], dtype=np.int64)
+    dirs = np.empty((n, m) if backtrace else (0, 0), dtype=np.uint8)
+    out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
+    cost, rev, start = compiled.solve_tunnels(data, n, m, directed, backtrace, dirs, out)
+    del dirs
+    return cost, bool(rev), _steps(current, goal, rev, out, start, record) if backtrace else None
+
+
 def compiled_unit_plan(
     current: tuple[int, ...],
     goal: tuple[int, ...],

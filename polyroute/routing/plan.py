@@ -259,9 +259,8 @@ def _solve(
             return dp.compiled_unit_plan(
                 cur, gol, directed=directed, backtrace=backtrace, record=EditAction
             )
-        remove, insert = element_costs(cur, tunnels), element_costs(gol, tunnels)
-        return dp.compiled_plan(
-            cur, gol, remove, insert, directed=directed, backtrace=backtrace, record=EditAction
+        return dp.compiled_tunnel_plan(
+            cur, gol, tunnels, directed=directed, backtrace=backtrace, record=EditAction
         )
     if unit:
         masks = dp.column_masks(cur, gol)
