@@ -421,6 +421,50 @@ def _locate_one(
     return best
 
 
+@njit(cache=True, nogil=True)
+def _locate_rows(
+    points: np.ndarray,
+    start: int,
+    stop: int,
+    out: np.ndarray,
+    volume: tuple,
+    limits: np.ndarray,
+    grid: tuple,
+) -> bool:
+    """:func:`_locate_one` of ``points[start:stop]`` into ``out``; ``False`` at a point in no cell.
+
+    Compiled with its caller (its tuple arguments have no short signature to write).
+
+    ``volume`` is ``(T_board_world, T_world_board, work_lo, work_hi)``, ``limits``
+    ``(lift_m, below_m, plane_m)``, ``grid`` ``(grid_lo, voxel_m, dims, table, planes, counts)``.
+    """
+    T_bw, T_wb, lo, hi = volume
+    grid_lo, voxel_m, dims, table, planes, counts = grid
+    for p in range(start, stop):
+        v = _locate_one(
+            points[p, 0],
+            points[p, 1],
+            points[p, 2],
+            T_bw,
+            T_wb,
+            lo,
+            hi,
+            limits[0],
+            limits[1],
+            limits[2],
+            grid_lo,
+            voxel_m,
+            dims,
+            table,
+            planes,
+            counts,
+        )
+        if v < -1:
+            return False
+        out[p] = v
+    return True
+
+
 @njit(_RUNS_SIGNATURE, cache=True, nogil=True, inline="always")
 def run_starts(vertices: np.ndarray) -> np.ndarray:
     """Indices where a run of equal vertices begins (``0`` first)."""
@@ -480,28 +524,11 @@ def encode_walk(
     vertices = np.empty(max(n, 0), dtype=np.int64)
     if n <= 0:
         return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
-    for p in range(n):
-        v = _locate_one(
-            samples[p, 0],
-            samples[p, 1],
-            samples[p, 2],
-            T_board_world,
-            T_world_board,
-            work_lo,
-            work_hi,
-            lift_m,
-            below_m,
-            plane_m,
-            grid_lo,
-            voxel_m,
-            dims,
-            table,
-            planes,
-            counts,
-        )
-        if v < -1:
-            return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
-        vertices[p] = v
+    volume = (T_board_world, T_world_board, work_lo, work_hi)
+    limits = np.array([lift_m, below_m, plane_m])
+    grid = (grid_lo, voxel_m, dims, table, planes, counts)
+    if not _locate_rows(samples, 0, n, vertices, volume, limits, grid):
+        return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
     for _ in range(rounds):
         n = vertices.shape[0]
         n_bad = 0
@@ -533,33 +560,15 @@ def encode_walk(
             w += 1
             if not long_bad[k]:
                 continue
+            first = w
             for t in range(1, split):
                 f = t / split
                 for a in range(3):
                     new_samples[w, a] = samples[k, a] + (samples[k + 1, a] - samples[k, a]) * f
                 new_arc[w] = arc[k] + (arc[k + 1] - arc[k]) * f
-                v = _locate_one(
-                    new_samples[w, 0],
-                    new_samples[w, 1],
-                    new_samples[w, 2],
-                    T_board_world,
-                    T_world_board,
-                    work_lo,
-                    work_hi,
-                    lift_m,
-                    below_m,
-                    plane_m,
-                    grid_lo,
-                    voxel_m,
-                    dims,
-                    table,
-                    planes,
-                    counts,
-                )
-                if v < -1:
-                    return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
-                new_vertices[w] = v
                 w += 1
+            if not _locate_rows(new_samples, first, w, new_vertices, volume, limits, grid):
+                return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
         samples, arc, vertices = new_samples, new_arc, new_vertices
     for k in range(vertices.shape[0] - 1):
         a, b = vertices[k], vertices[k + 1]
