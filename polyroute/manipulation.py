@@ -14,6 +14,7 @@ move, and ``k`` steps laying the freed part back. No pick point lies in a tunnel
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 import weakref
@@ -384,7 +385,7 @@ def manipulation_plan(
             f"the current cable encodes as {list(current.vertices)}"
         )
     places = _Goal(graph, edit_plan, goal, cable_height_m)
-    kept = [(a.i, a) for a in edit_plan.actions if a.op == "keep"]
+    kept = [a.i for a in edit_plan.actions if a.op == "keep"]  # increasing
     steps: list[ManipulationStep] = []
     i_next, j_next, expanded = 0, 0, 0
     grasp = _Graspable(current, graph) if edit_plan.cost else None
@@ -420,7 +421,7 @@ def _expand(
     current: Configuration,
     graph: SpatialGraph,
     places: _Goal,
-    kept: list[tuple[int | None, EditAction]],
+    kept: list[int],
     grasp: _Graspable,
 ) -> Iterator[ManipulationStep]:
     n = len(current.vertices)
@@ -561,18 +562,21 @@ def _extra(k: int | None, length: int, vertex: int | None, graph: SpatialGraph) 
 
 
 def _fixed_points(
-    current: Configuration,
-    grasp: _Graspable,
-    kept: list[tuple[int | None, EditAction]],
-    i_pick: float,
+    current: Configuration, grasp: _Graspable, kept: list[int], i_pick: float
 ) -> tuple[CablePoint | None, CablePoint | None]:
-    before = [i for i, _ in kept if i is not None and i < i_pick]
-    after = [i for i, _ in kept if i is not None and i > i_pick]
+    """Points on the nearest kept elements before and after ``i_pick`` (``kept`` increasing)."""
+    k = bisect.bisect_left(kept, i_pick)
+    before = kept[k - 1] if k > 0 else None
+    after_k = k + 1 if k < len(kept) and kept[k] == i_pick else k
+    after = kept[after_k] if after_k < len(kept) else None
 
     def point(i: int) -> CablePoint:
         return _cable_point(current, grasp.best_in_span(current.spans[i], enough_m=GRIPPER_ROOM_M))
 
-    return (point(max(before)) if before else None, point(min(after)) if after else None)
+    return (
+        point(before) if before is not None else None,
+        point(after) if after is not None else None,
+    )
 
 
 @dataclass(frozen=True, eq=False)
