@@ -21,6 +21,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from polyroute.progress import announce_kernel_compile
+
+announce_kernel_compile(__file__, "geometry")
+
 #: :func:`prepare_points` codes: in the work volume, beside it (outside), below the board.
 IN_VOLUME, BESIDE, BELOW = 0, 1, 2
 

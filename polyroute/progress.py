@@ -44,3 +44,29 @@ class TerminalProgress:
             self.stream.write(line.lstrip("\r") + "\n")
             self.stream.flush()
             self._last_done = stage
+
+
+def announce_kernel_compile(module_file: str, what: str) -> bool:
+    """Log, once per machine, that importing ``module_file`` compiles its numba kernels.
+
+    Numba keeps compiled kernels in the module's ``__pycache__`` (or, when it is set, under
+    ``NUMBA_CACHE_DIR``); when no cache index of the module is found there, the import is about
+    to compile for tens of seconds, and a user deserves to know why nothing happens. The message
+    goes to the ``polyroute`` logger at INFO (the CLI shows it). Returns whether it was logged.
+    """
+    import logging
+    import os
+    from pathlib import Path
+
+    source = Path(module_file)
+    pattern = f"{source.stem}.*.nbi"
+    # numba uses NUMBA_CACHE_DIR instead of __pycache__ when it is set
+    place = Path(os.environ.get("NUMBA_CACHE_DIR") or source.parent / "__pycache__")
+    if place.is_dir() and next(place.rglob(pattern), None) is not None:
+        return False
+    logging.getLogger("polyroute").info(
+        "compiling the %s kernels for this machine (once, about half a minute; later runs load "
+        "them from the cache)",
+        what,
+    )
+    return True

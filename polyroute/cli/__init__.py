@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import sys
 from collections.abc import Sequence
@@ -38,6 +39,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    _show_polyroute_notes()
     try:
         return int(args.func(args) or 0)
     except PolyrouteError as exc:
@@ -50,6 +52,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+
+
+def _show_polyroute_notes() -> None:
+    """Show the INFO notes of the polyroute logger (a one-off kernel compile) on stderr."""
+    logger = logging.getLogger("polyroute")
+    if not any(getattr(h, "_polyroute_cli", False) for h in logger.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("polyroute: %(message)s"))
+        handler._polyroute_cli = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO)
 
 
 def _version() -> str:

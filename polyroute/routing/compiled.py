@@ -25,7 +25,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from polyroute.progress import announce_kernel_compile
 from polyroute.sequences import OUTSIDE
+
+announce_kernel_compile(__file__, "routing")
 
 #: Per-cell choice of the backtrace, in ``dirs[i - 1, j - 1]`` for ``D[i][j]``.
 KEEP, REPLACE, REMOVE, INSERT = 0, 1, 2, 3
