@@ -27,6 +27,7 @@ that number says how fast it was during this one.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import statistics
 import sys
@@ -46,17 +47,43 @@ from polyroute.routing import plan_route  # noqa: E402
 MODULES = ("scene", "decomposition", "graph", "encoding", "manipulation", "cables", "locate")
 
 
+def _polyroute_modules() -> dict[str, object]:
+    return {k: v for k, v in sys.modules.items() if k == "polyroute" or k.startswith("polyroute.")}
+
+
+@contextlib.contextmanager
+def active(pkg: SimpleNamespace):
+    """Make ``pkg``'s modules the ``polyroute`` of ``sys.modules`` while inside.
+
+    A baseline imports some modules lazily, inside functions (``from polyroute import x``); with
+    ours in ``sys.modules`` it would get ours. What it imports while active is kept with it.
+    """
+    if pkg.sys_modules is None:
+        yield
+        return
+    ours = _polyroute_modules()
+    for k in ours:
+        del sys.modules[k]
+    sys.modules.update(pkg.sys_modules)
+    try:
+        yield
+    finally:
+        pkg.sys_modules = _polyroute_modules()
+        for k in pkg.sys_modules:
+            del sys.modules[k]
+        sys.modules.update(ours)
+
+
 def load(directory: str | None) -> SimpleNamespace:
     """The pipeline modules of the ``polyroute`` package in ``directory`` (ours if ``None``).
 
-    A baseline's modules are imported under the name ``polyroute`` and then removed from
-    ``sys.modules`` (its functions keep their own module globals); ours are restored.
+    A baseline's modules are imported under the name ``polyroute`` and then taken out of
+    ``sys.modules`` again (see :func:`active`); ours are restored.
     """
     if directory is None:
-        return SimpleNamespace(
-            **{m: importlib.import_module(f"polyroute.{m}") for m in MODULES}, name="ours"
-        )
-    ours = {k: v for k, v in sys.modules.items() if k == "polyroute" or k.startswith("polyroute.")}
+        modules = {m: importlib.import_module(f"polyroute.{m}") for m in MODULES}
+        return SimpleNamespace(**modules, name="ours", sys_modules=None)
+    ours = _polyroute_modules()
     for k in ours:
         del sys.modules[k]
     sys.path.insert(0, directory)
@@ -67,34 +94,46 @@ def load(directory: str | None) -> SimpleNamespace:
             raise SystemExit(f"--baseline {directory}: no polyroute package there")
     finally:
         sys.path.remove(directory)
-        for k in [k for k in sys.modules if k == "polyroute" or k.startswith("polyroute.")]:
+        theirs = _polyroute_modules()
+        for k in theirs:
             del sys.modules[k]
         sys.modules.update(ours)
-    return SimpleNamespace(**modules, name="before")
+    return SimpleNamespace(**modules, name="before", sys_modules=theirs)
 
 
 def setup(pkg: SimpleNamespace, cache_dir: str) -> SimpleNamespace:
     """Scene, graph (with its grid and fcl locators built) and cables for one package."""
     # the scene file of our checkout (a baseline package has no meshes/ folder beside it)
-    scene = pkg.scene.load_scene(
-        str(importlib.import_module("polyroute.scene").resolve_scene_path("nist_board"))
-    )
-    graph = pkg.graph.build_graph(pkg.decomposition.decompose(scene, cache_dir=cache_dir), scene)
-    for method in ("grid", "fcl"):
-        pkg.locate.locator_for(graph, method)  # built once per graph, outside the timings
+    path = str(importlib.import_module("polyroute.scene").resolve_scene_path("nist_board"))
+    with active(pkg):
+        scene = pkg.scene.load_scene(path)
+        decomposition = pkg.decomposition.decompose(scene, cache_dir=cache_dir)
+        graph = pkg.graph.build_graph(decomposition, scene)
+        for method in ("grid", "fcl"):
+            pkg.locate.locator_for(graph, method)  # built once per graph, outside the timings
     return SimpleNamespace(pkg=pkg, scene=scene, graph=graph)
 
 
-def interleaved(fns: dict[str, object], repeats: int) -> dict[str, list[float]]:
-    """Run every function once per round, ``repeats`` rounds; times in seconds."""
-    for fn in fns.values():
-        fn()  # warm-up (compilation, caches)
+def interleaved(
+    fns: dict[str, object], repeats: int, before: SimpleNamespace | None = None
+) -> dict[str, list[float]]:
+    """Run every function once per round, ``repeats`` rounds; times in seconds.
+
+    The function keyed ``"before"`` runs with the baseline package active (outside the timer).
+    """
+
+    def run(key: str, fn) -> float:
+        with active(before.pkg) if key == "before" and before else contextlib.nullcontext():
+            t = time.perf_counter()
+            fn()
+            return time.perf_counter() - t
+
+    for key, fn in fns.items():
+        run(key, fn)  # warm-up (compilation, caches)
     times: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(repeats):
         for key, fn in fns.items():
-            t = time.perf_counter()
-            fn()
-            times[key].append(time.perf_counter() - t)
+            times[key].append(run(key, fn))
     return times
 
 
@@ -141,10 +180,12 @@ def encoding_table(ours: SimpleNamespace, before: SimpleNamespace | None) -> Non
                 p, before.graph, options=e.EncodeOptions(spacing_m=s)
             )
             ours_v = fns["compiled"]().vertices
-            if fns["before"]().vertices != ours_v:
+            with active(before.pkg):
+                theirs = fns["before"]().vertices
+            if theirs != ours_v:
                 raise SystemExit(f"{n} points: the baseline encodes the cable differently")
         repeats = 30 if n <= 1000 else 6
-        t = {k: statistics.median(v) * 1e3 for k, v in interleaved(fns, repeats).items()}
+        t = {k: statistics.median(v) * 1e3 for k, v in interleaved(fns, repeats, before).items()}
         row = (
             f"{n:>7} {t['compiled']:>9.3f} {t['steps']:>9.3f} {t['fcl']:>9.2f} "
             f"{t['steps'] / t['compiled']:>8.1f} {t['fcl'] / t['compiled']:>7.0f}"
@@ -207,12 +248,15 @@ def next_action_row(
 
     fns = {"ours": lambda: manip.next_action(cur500, goal, ours.graph), "chain": chain}
     if before is not None:
-        b_cur, b_goal = loop_case(before, goal_points)
+        with active(before.pkg):
+            b_cur, b_goal = loop_case(before, goal_points)
         fns["before"] = lambda: before.pkg.manipulation.next_action(b_cur, b_goal, before.graph)
-        a, b = fns["ours"]().step, fns["before"]().step
+        a = fns["ours"]().step
+        with active(before.pkg):
+            b = fns["before"]().step
         if (a is None) != (b is None) or (a is not None and (a.name, a.phase) != (b.name, b.phase)):
             raise SystemExit(f"{label}: the baseline's first step differs from ours")
-    t = interleaved(fns, 300)
+    t = interleaved(fns, 300, before)
     ms = {k: statistics.median(v) * 1e3 for k, v in t.items()}
     p95 = np.percentile(t["ours"], 95) * 1e3
     st = {k: statistics.median(v) * 1e3 for k, v in stages.items()}
