@@ -288,7 +288,6 @@ def _compiled_walk(
             locator.voxel_m,
             locator.dims,
             locator.table,
-            locator.inside_upper,
             locator.planes,
             locator.plane_counts,
             ptr,

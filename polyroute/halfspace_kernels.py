@@ -40,14 +40,14 @@ _TO_VOLUME_SIGNATURE = (
 _PREPARE_SIGNATURE = f"int64({_F2}, {_F2}, {_F2}, {_F1}, {_F1}, float64, float64, {_F2}, int8[::1])"
 _GRID_BEST_SIGNATURE = (
     f"Tuple((int64, float64))(float64, float64, float64, {_F1}, {_F1}, {_I1}, int32[:, ::1], "
-    f"{_F1}, {_F3}, {_I1})"
+    f"{_F3}, {_I1})"
 )
 _GRID_SIGNATURE = (
-    f"void({_F2}, int8[::1], {_F1}, {_F1}, {_I1}, int32[:, ::1], {_F1}, {_F3}, {_I1}, {_I1}, {_F1})"
+    f"void({_F2}, int8[::1], {_F1}, {_F1}, {_I1}, int32[:, ::1], {_F3}, {_I1}, {_I1}, {_F1})"
 )
 _RESAMPLE_SIGNATURE = f"Tuple(({_F2}, {_F1}, int64))({_F2}, float64, int64)"
 _ADJACENT_SIGNATURE = f"boolean(int64, int64, {_I1}, {_I1})"
-_GRID_ARGS = f"{_F1}, {_F1}, {_I1}, int32[:, ::1], {_F1}, {_F3}, {_I1}"
+_GRID_ARGS = f"{_F1}, {_F1}, {_I1}, int32[:, ::1], {_F3}, {_I1}"
 _LOCATE_ONE_SIGNATURE = (
     f"int64(float64, float64, float64, {_F2}, {_F2}, {_F1}, {_F1}, float64, float64, float64, "
     f"{_GRID_ARGS})"
@@ -165,23 +165,18 @@ def grid_best(
     voxel_m: np.ndarray,
     dims: np.ndarray,
     table: np.ndarray,
-    inside_upper: np.ndarray,
     planes: np.ndarray,
     counts: np.ndarray,
 ) -> tuple[int, float]:
     """``(cell, value)``: the candidate of the point's voxel with the smallest value.
 
     ``table[voxel]`` lists the voxel's candidate cells in increasing order (``-1`` padded); a
-    tie goes to the smaller cell index. ``(-1, inf)`` when the voxel has no candidate. Where
-    ``inside_upper[voxel]`` is negative, the voxel's region of the work volume lies wholly inside
-    its one candidate and that bound of the cell's value is returned without a plane test.
+    tie goes to the smaller cell index. ``(-1, inf)`` when the voxel has no candidate.
     """
     ix = min(max(int(np.floor((x - grid_lo[0]) / voxel_m[0])), 0), dims[0] - 1)
     iy = min(max(int(np.floor((y - grid_lo[1]) / voxel_m[1])), 0), dims[1] - 1)
     iz = min(max(int(np.floor((z - grid_lo[2]) / voxel_m[2])), 0), dims[2] - 1)
     flat = (ix * dims[1] + iy) * dims[2] + iz
-    if inside_upper[flat] < 0:
-        return table[flat, 0], inside_upper[flat]
     best = -1
     best_value = np.inf
     for t in range(table.shape[1]):
@@ -203,7 +198,6 @@ def deepest_in_grid(
     voxel_m: np.ndarray,
     dims: np.ndarray,
     table: np.ndarray,
-    inside_upper: np.ndarray,
     planes: np.ndarray,
     counts: np.ndarray,
     best: np.ndarray,
@@ -222,7 +216,6 @@ def deepest_in_grid(
                 voxel_m,
                 dims,
                 table,
-                inside_upper,
                 planes,
                 counts,
             )
@@ -415,7 +408,6 @@ def _locate_one(
     voxel_m: np.ndarray,
     dims: np.ndarray,
     table: np.ndarray,
-    inside_upper: np.ndarray,
     planes: np.ndarray,
     counts: np.ndarray,
 ) -> int:
@@ -427,7 +419,7 @@ def _locate_one(
         return -1
     if code == BELOW:
         return -2
-    best, value = grid_best(cx, cy, cz, grid_lo, voxel_m, dims, table, inside_upper, planes, counts)
+    best, value = grid_best(cx, cy, cz, grid_lo, voxel_m, dims, table, planes, counts)
     if best < 0 or not value <= plane_m:
         return -2
     return best
@@ -448,11 +440,10 @@ def _locate_rows(
     Compiled with its caller (its tuple arguments have no short signature to write).
 
     ``volume`` is ``(T_board_world, T_world_board, work_lo, work_hi)``, ``limits``
-    ``(lift_m, below_m, plane_m)``, ``grid`` ``(grid_lo, voxel_m, dims, table, inside_upper,
-    planes, counts)``.
+    ``(lift_m, below_m, plane_m)``, ``grid`` ``(grid_lo, voxel_m, dims, table, planes, counts)``.
     """
     T_bw, T_wb, lo, hi = volume
-    grid_lo, voxel_m, dims, table, inside_upper, planes, counts = grid
+    grid_lo, voxel_m, dims, table, planes, counts = grid
     for p in range(start, stop):
         v = _locate_one(
             points[p, 0],
@@ -469,7 +460,6 @@ def _locate_rows(
             voxel_m,
             dims,
             table,
-            inside_upper,
             planes,
             counts,
         )
@@ -513,7 +503,6 @@ def encode_walk(
     voxel_m: np.ndarray,
     dims: np.ndarray,
     table: np.ndarray,
-    inside_upper: np.ndarray,
     planes: np.ndarray,
     counts: np.ndarray,
     adj_ptr: np.ndarray,
@@ -541,7 +530,7 @@ def encode_walk(
         return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
     volume = (T_board_world, T_world_board, work_lo, work_hi)
     limits = np.array([lift_m, below_m, plane_m])
-    grid = (grid_lo, voxel_m, dims, table, inside_upper, planes, counts)
+    grid = (grid_lo, voxel_m, dims, table, planes, counts)
     if not _locate_rows(samples, 0, n, vertices, volume, limits, grid):
         return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
     for _ in range(rounds):

@@ -237,7 +237,6 @@ class GridLocator(_Base):
         for f, bucket in enumerate(buckets):
             table[f, : len(bucket)] = bucket
         self.table = self._pruned(table)
-        self.inside_upper = self._inside_bounds()
 
     def _pruned(self, table: np.ndarray) -> np.ndarray:
         """``table`` without the candidates that cannot be the deepest anywhere in their voxel.
@@ -250,8 +249,24 @@ class GridLocator(_Base):
         rounding) is never the answer there; dropping it changes no result and spares most
         points all but one containment test.
         """
-        clip_lo, clip_hi = self._volume_bounds(0.0)
-        corners = self._voxel_boxes(clip_lo - 1e-6, clip_hi + 1e-6, 1e-9)  # (V, 8, 3)
+        lo_b, hi_b = self.work_lo, self.work_hi
+        corners_board = np.array(
+            [
+                [(lo_b, hi_b)[i][0], (lo_b, hi_b)[j][1], (lo_b, hi_b)[k][2]]
+                for i in (0, 1)
+                for j in (0, 1)
+                for k in (0, 1)
+            ]
+        )
+        world = transform_points(self.T_world_board, corners_board)
+        clip_lo, clip_hi = world.min(axis=0) - 1e-6, world.max(axis=0) + 1e-6
+        index = np.indices(tuple(self.dims)).reshape(3, -1).T  # voxel order of the table
+        box_lo = np.where(index == 0, -np.inf, self.grid_lo + index * self.voxel_m)
+        box_hi = np.where(index == self.dims - 1, np.inf, self.grid_lo + (index + 1) * self.voxel_m)
+        box_lo = np.clip(box_lo - 1e-9, clip_lo, clip_hi)
+        box_hi = np.clip(box_hi + 1e-9, clip_lo, clip_hi)
+        bits = np.array([[(c >> a) & 1 for a in range(3)] for c in range(8)], dtype=bool)
+        corners = np.where(bits[None], box_hi[:, None], box_lo[:, None])  # (V, 8, 3)
         voxel, slot = np.nonzero(table >= 0)  # pairs, grouped by voxel
         cell = table[voxel, slot]
         upper = np.empty(len(cell))
@@ -275,51 +290,6 @@ class GridLocator(_Base):
         pruned[voxel, rank] = cell
         return pruned
 
-    def _voxel_boxes(self, clip_lo: np.ndarray, clip_hi: np.ndarray, grow_m: float):
-        """(V, 8, 3) corners of every voxel box, the outer voxels extended to the clip box."""
-        index = np.indices(tuple(self.dims)).reshape(3, -1).T  # voxel order of the table
-        box_lo = np.where(index == 0, -np.inf, self.grid_lo + index * self.voxel_m)
-        box_hi = np.where(index == self.dims - 1, np.inf, self.grid_lo + (index + 1) * self.voxel_m)
-        box_lo = np.clip(box_lo - grow_m, clip_lo, clip_hi)
-        box_hi = np.clip(box_hi + grow_m, clip_lo, clip_hi)
-        bits = np.array([[(c >> a) & 1 for a in range(3)] for c in range(8)], dtype=bool)
-        return np.where(bits[None], box_hi[:, None], box_lo[:, None])
-
-    def _volume_bounds(self, lift_m: float) -> tuple[np.ndarray, np.ndarray]:
-        """World bounding box of the work volume with its height clamped as located points are."""
-        lo, hi = self.work_lo.copy(), self.work_hi.copy()
-        lo[2], hi[2] = lo[2] + lift_m, hi[2] - lift_m
-        corners = np.array(
-            [
-                [(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
-                for i in (0, 1)
-                for j in (0, 1)
-                for k in (0, 1)
-            ]
-        )
-        world = transform_points(self.T_world_board, corners)
-        return world.min(axis=0), world.max(axis=0)
-
-    def _inside_bounds(self) -> np.ndarray:
-        """Per voxel: the largest value of its one candidate over the voxel, where negative.
-
-        A voxel with one candidate whose half-space value is negative at every corner of the
-        voxel's part of the (height-clamped) work volume lies wholly inside that cell: a point
-        located there needs no plane test. ``inf`` for every other voxel. The margin of 1e-12
-        covers rounding in the point's transform into and out of the board frame.
-        """
-        out = np.full(len(self.table), np.inf)
-        single = np.flatnonzero((self.table >= 0).sum(axis=1) == 1)
-        if not len(single):
-            return out
-        corners = self._voxel_boxes(*self._volume_bounds(self.lift_m), 0.0)[single]
-        planes = self.planes[self.table[single, 0]]  # (S, H, 4)
-        values = np.matmul(planes[..., :3], corners.transpose(0, 2, 1)) + planes[..., 3:]
-        upper = values.max(axis=(1, 2))
-        inside = upper < -1e-12
-        out[single[inside]] = upper[inside]
-        return out
-
     def _deepest_in_volume(
         self, points: np.ndarray, code: np.ndarray, pad: float
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -334,7 +304,6 @@ class GridLocator(_Base):
             self.voxel_m,
             self.dims,
             self.table,
-            self.inside_upper,
             self.planes,
             self.plane_counts,
             best,

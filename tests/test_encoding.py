@@ -265,33 +265,3 @@ def test_step_by_step_path_still_resolves_what_the_kernel_hands_back(nist):
     g = nist.graph
     assert _compiled_walk(noisy, g, locator_for(g), EncodeOptions()) is None
     _same_encoding(encode(noisy, g), encode(noisy, g, options=STEP_BY_STEP))
-
-
-def test_voxels_marked_inside_lie_inside_their_cell(corpus):
-    # the bound that lets a point skip its plane tests: every point of such a voxel's part of the
-    # work volume is inside the voxel's one candidate, with a value at most the stored bound
-    from polyroute.transforms import transform_points
-
-    for loaded in corpus.values():
-        g = loaded.graph
-        loc = locator_for(g)
-        marked = np.flatnonzero(np.isfinite(loc.inside_upper))
-        assert len(marked) > len(loc.inside_upper) // 10
-        rng = np.random.default_rng(5)
-        lo, hi = g.work_bounds_board
-        board = rng.uniform(lo, hi, size=(20_000, 3))
-        board[:2000, 2] = lo[2] + 1e-9  # on the board top, where cables lie
-        points = transform_points(g.T_world_board, board)
-        voxel = np.clip(((points - loc.grid_lo) // loc.voxel_m).astype(int), 0, loc.dims - 1)
-        flat = (voxel[:, 0] * loc.dims[1] + voxel[:, 1]) * loc.dims[2] + voxel[:, 2]
-        hit = np.isfinite(loc.inside_upper[flat])
-        assert hit.sum() > 1000
-        for p, f in zip(points[hit], flat[hit], strict=True):
-            cell = g.cells[loc.table[f, 0]]
-            value = (cell.equations[:, :3] @ p + cell.equations[:, 3]).max()
-            assert value <= loc.inside_upper[f] + 1e-12 < 0
-        brute = [
-            int(np.argmin([c.signed_distance_bound(p[None])[0] for c in g.cells]))
-            for p in points[hit][:300]
-        ]
-        assert loc.locate(points[hit][:300]).tolist() == brute
