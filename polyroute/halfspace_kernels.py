@@ -11,8 +11,10 @@ with unit normals; the largest row value at a point is the polytope's *half-spac
 ``counts[k]`` says how many rows of polytope ``k`` are real (the rest are padding, never read).
 
 This module imports numba, so :mod:`polyroute.locate` and :mod:`polyroute.manipulation` import it
-only when a locator or a clearance is first needed. Every kernel has one explicit signature and
-``cache=True``: it compiles on a machine's first import (a few seconds), later processes load the
+only when a locator, a resampling or a clearance is first needed (so does
+:func:`polyroute.encoding.resample`). Every kernel but :func:`_locate_rows` (compiled with its
+caller) has one explicit signature, and all have ``cache=True``: they compile on a machine's
+first import (20-30 s here, announced on the ``polyroute`` logger), later processes load the
 machine code from ``__pycache__``.
 """
 
