@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
@@ -42,6 +42,8 @@ class Configuration:
         arc_length_m: (N,) arc length of each sample from the first [m].
         spans: for each element of ``vertices``, the ``(start, stop)`` sample range it covers
             (slack folded into it included).
+        derived: lazily built helpers for this configuration (the manipulation stage keeps a
+            goal's orientations and clearances here); not part of its value.
     """
 
     vertices: tuple[int, ...]
@@ -50,6 +52,7 @@ class Configuration:
     sample_vertices: np.ndarray
     arc_length_m: np.ndarray
     spans: tuple[tuple[int, int], ...]
+    derived: dict[object, object] = field(default_factory=dict, repr=False, compare=False)
 
     def __len__(self) -> int:
         return len(self.vertices)

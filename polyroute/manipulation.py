@@ -17,7 +17,6 @@ from __future__ import annotations
 import bisect
 import math
 import time
-import weakref
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal
@@ -115,10 +114,6 @@ class ManipulationPlan:
         return len(self.steps)
 
 
-#: Per goal configuration: its samples and spans in each orientation with their clearances.
-_GOAL_VIEWS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
 def _unit_tangent(samples_m: np.ndarray, sample: int) -> np.ndarray:
     """Unit direction of a polyline at ``sample`` (central difference)."""
     a, b = max(sample - 1, 0), min(sample + 1, len(samples_m) - 1)
@@ -140,9 +135,9 @@ class _Goal:
         if goal is None:
             return
         # a closed loop keeps its goal: its orientation and the clearances found on it are
-        # kept with it (weakly, per graph), so later plans to the same goal reuse them
-        cache = _GOAL_VIEWS.setdefault(goal, {})
-        key = (id(graph), plan.reversed)
+        # kept with it (per graph), so later plans to the same goal reuse them
+        cache = goal.derived
+        key = ("goal view", id(graph), plan.reversed)
         if key not in cache or cache[key][0] is not graph:
             if plan.reversed:
                 n = len(goal.samples_m)
