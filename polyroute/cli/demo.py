@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import time
 from pathlib import Path
@@ -84,13 +85,20 @@ def run(args: argparse.Namespace) -> int:
             f"{'':<8}    {config.length_m:.3f} m, {len(config)} vertices, tunnel cells: "
             f"{' '.join(map(str, tunnels)) or 'none'}"
         )
+    # the compiled kernels load once per process (and compile once per machine): not planning
+    t_load = time.perf_counter()
+    importlib.import_module("polyroute.routing.compiled")
+    load_s = time.perf_counter() - t_load
     t_plan = time.perf_counter()
     edit = plan_route(current, goal, graph=g)
     plan = manipulation_plan(edit, g, current_points=current, goal_points=goal)
     plan_ms = (time.perf_counter() - t_plan) * 1e3
     print()
     print(format_table(edit))
-    print(f"planned in {plan_ms:.2f} ms: {plan.n_steps} elementary pick-and-place steps")
+    print(
+        f"planned in {plan_ms:.2f} ms: {plan.n_steps} elementary pick-and-place steps "
+        f"(routing kernels loaded in {load_s:.2f} s before, once per process)"
+    )
     print()
     print(format_steps(plan))
     robot_plan, robot = None, None
