@@ -312,6 +312,8 @@ class GridLocator(_Base):
         return best, best_val
 
     def _deepest(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
+        if pad > self.table_pad_m:  # wider than the table was built for: bounding boxes
+            return super()._deepest(points, pad)
         points = np.ascontiguousarray(points, dtype=float)
         code = np.full(len(points), self._kernels.IN_VOLUME, dtype=np.int8)
         return self._deepest_in_volume(points, code, pad)

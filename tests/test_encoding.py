@@ -265,3 +265,20 @@ def test_step_by_step_path_still_resolves_what_the_kernel_hands_back(nist):
     g = nist.graph
     assert _compiled_walk(noisy, g, locator_for(g), EncodeOptions()) is None
     _same_encoding(encode(noisy, g), encode(noisy, g, options=STEP_BY_STEP))
+
+
+@pytest.mark.parametrize("method", ["grid", "fcl"])
+def test_a_wider_perception_tolerance_resolves_samples_inside_a_fixture(nist, method):
+    # a tolerance wider than the grid's table was built for: the nearest cell comes from the
+    # cells' bounding boxes (this recursed without end in the grid locator)
+    import dataclasses
+
+    from polyroute.tolerances import TOL
+
+    tol = dataclasses.replace(TOL, penetration_m=0.0025)
+    inside = np.array([[-0.15, -0.05, R], [-0.136, 0.0, R]])  # post_4: radius 7 mm at x = -0.13
+    wide = encode(inside, nist.graph, options=EncodeOptions(tol=tol, method=method))
+    assert wide.vertices == encode(inside, nist.graph).vertices
+    deeper = np.array([[-0.15, -0.05, R], [-0.13, 0.0, R]])  # 3 mm inside (above its bottom)
+    with pytest.raises(EncodingError, match="post_4"):
+        encode(deeper, nist.graph, options=EncodeOptions(tol=tol, method=method))
