@@ -14,6 +14,7 @@ deeper than ``penetration_m`` raise :class:`~polyroute.errors.EncodingError`.
 
 from __future__ import annotations
 
+import itertools
 from typing import Literal, Protocol
 
 import numpy as np
@@ -62,7 +63,7 @@ class _Base:
     def __init__(self, graph: SpatialGraph) -> None:
         from polyroute import halfspace_kernels
 
-        self.kernels = self._kernels = halfspace_kernels
+        self.kernels = halfspace_kernels
         #: per-caller constant arguments of the kernels, built once (see ``encoding``)
         self.derived: dict[object, object] = {}
         self.graph = graph
@@ -92,7 +93,7 @@ class _Base:
         best_val = np.full(len(points), np.inf)
         p_idx, c_idx = self._candidates(points, pad)
         if len(p_idx):
-            self._kernels.deepest_of_pairs(
+            self.kernels.deepest_of_pairs(
                 points,
                 np.ascontiguousarray(p_idx, dtype=np.int64),
                 np.ascontiguousarray(c_idx, dtype=np.int64),
@@ -109,7 +110,7 @@ class _Base:
         """:meth:`_deepest` of the points whose ``code`` is ``IN_VOLUME`` (others: -1, inf)."""
         best = np.full(len(points), -1, dtype=np.int64)
         best_val = np.full(len(points), np.inf)
-        inside = np.flatnonzero(code == self._kernels.IN_VOLUME)
+        inside = np.flatnonzero(code == self.kernels.IN_VOLUME)
         if len(inside):
             best[inside], best_val[inside] = self._deepest(points[inside], pad)
         return best, best_val
@@ -122,7 +123,7 @@ class _Base:
         return out
 
     def _locate_chunk(self, points_world: np.ndarray, tol: Tolerances) -> np.ndarray:
-        kernels = self._kernels
+        kernels = self.kernels
         n = len(points_world)
         pts = np.empty((n, 3))
         code = np.empty(n, dtype=np.int8)
@@ -249,15 +250,8 @@ class GridLocator(_Base):
         rounding) is never the answer there; dropping it changes no result and spares most
         points all but one containment test.
         """
-        lo_b, hi_b = self.work_lo, self.work_hi
-        corners_board = np.array(
-            [
-                [(lo_b, hi_b)[i][0], (lo_b, hi_b)[j][1], (lo_b, hi_b)[k][2]]
-                for i in (0, 1)
-                for j in (0, 1)
-                for k in (0, 1)
-            ]
-        )
+        per_axis = np.stack([self.work_lo, self.work_hi], axis=1)  # (3, 2): lo and hi per axis
+        corners_board = np.array(list(itertools.product(*per_axis)))
         world = transform_points(self.T_world_board, corners_board)
         clip_lo, clip_hi = world.min(axis=0) - 1e-6, world.max(axis=0) + 1e-6
         index = np.indices(tuple(self.dims)).reshape(3, -1).T  # voxel order of the table
@@ -297,7 +291,7 @@ class GridLocator(_Base):
             return super()._deepest_in_volume(points, code, pad)
         best = np.empty(len(points), dtype=np.int64)
         best_val = np.empty(len(points))
-        self._kernels.deepest_in_grid(
+        self.kernels.deepest_in_grid(
             points,
             code,
             self.grid_lo,
@@ -315,7 +309,7 @@ class GridLocator(_Base):
         if pad > self.table_pad_m:  # wider than the table was built for: bounding boxes
             return super()._deepest(points, pad)
         points = np.ascontiguousarray(points, dtype=float)
-        code = np.full(len(points), self._kernels.IN_VOLUME, dtype=np.int8)
+        code = np.full(len(points), self.kernels.IN_VOLUME, dtype=np.int8)
         return self._deepest_in_volume(points, code, pad)
 
     def _candidates(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
