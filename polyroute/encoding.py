@@ -212,13 +212,16 @@ def encode(
     locator = locator or locator_for(graph, options.method)
     walk = _compiled_walk(points, graph, locator, options) if options.fast_path else None
     if walk is None:
+        from polyroute import halfspace_kernels
+
         samples, arc = resample(points, options.spacing_m)
         vertices = locator.locate(samples, tol=options.tol)
         samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
-        collapsed, run_starts = _runs(vertices)
+        vertices = np.ascontiguousarray(vertices, dtype=np.int64)
+        starts_array = halfspace_kernels.run_starts(vertices)
     else:
         samples, arc, vertices, starts_array = walk
-        collapsed, run_starts = tuple(vertices[starts_array].tolist()), starts_array.tolist()
+    collapsed, run_starts = tuple(vertices[starts_array].tolist()), starts_array.tolist()
     if options.reduce_slack:
         reduced, origin = reduce_slack_with_origin(collapsed)
     else:
@@ -233,12 +236,6 @@ def encode(
         arc_length_m=arc,
         spans=spans,
     )
-
-
-def _runs(vertices: np.ndarray) -> tuple[tuple[int, ...], list[int]]:
-    change = np.flatnonzero(np.diff(vertices)) + 1
-    starts = np.concatenate([[0], change]).astype(int)
-    return tuple(int(v) for v in vertices[starts]), starts.tolist()
 
 
 def _refine_rounds(options: EncodeOptions) -> int:

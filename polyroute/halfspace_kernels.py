@@ -535,7 +535,7 @@ def encode_walk(
     grid = (grid_lo, voxel_m, dims, table, planes, counts)
     if not _locate_rows(samples, 0, n, vertices, volume, limits, grid):
         return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
-    for _ in range(rounds):
+    for r in range(rounds + 1):  # the last pass only checks
         n = vertices.shape[0]
         n_bad = 0
         n_long = 0
@@ -552,7 +552,7 @@ def encode_walk(
                     n_long += 1
         if n_bad == 0:
             return samples, arc, vertices, run_starts(vertices), WALK_DONE
-        if n_long == 0:
+        if n_long == 0 or r == rounds:
             break
         m = n + n_long * (split - 1)
         new_samples = np.empty((m, 3))
@@ -576,8 +576,5 @@ def encode_walk(
             if not _locate_rows(new_samples, first, w, new_vertices, volume, limits, grid):
                 return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
         samples, arc, vertices = new_samples, new_arc, new_vertices
-    for k in range(vertices.shape[0] - 1):
-        a, b = vertices[k], vertices[k + 1]
-        if a != b and not adjacent(a, b, adj_ptr, adj_idx):
-            return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
-    return samples, arc, vertices, run_starts(vertices), WALK_DONE
+    # steps between non-adjacent cells are left: the step-by-step path bridges or reports them
+    return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
