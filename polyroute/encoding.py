@@ -64,12 +64,16 @@ class Configuration:
 
     def tangent_at(self, sample: int) -> np.ndarray:
         """Unit tangent of the cable at sample index ``sample``."""
-        n = len(self.samples_m)
-        a, b = max(sample - 1, 0), min(sample + 1, n - 1)
-        (xa, ya, za), (xb, yb, zb) = self.samples_m[a].tolist(), self.samples_m[b].tolist()
-        dx, dy, dz = xb - xa, yb - ya, zb - za
-        norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-        return np.array([dx / norm, dy / norm, dz / norm] if norm > 0 else [1.0, 0.0, 0.0])
+        return unit_tangent(self.samples_m, sample)
+
+
+def unit_tangent(samples_m: np.ndarray, sample: int) -> np.ndarray:
+    """Unit direction of an (N, 3) polyline at ``sample`` (central difference; x if degenerate)."""
+    a, b = max(sample - 1, 0), min(sample + 1, len(samples_m) - 1)
+    (xa, ya, za), (xb, yb, zb) = samples_m[a].tolist(), samples_m[b].tolist()
+    dx, dy, dz = xb - xa, yb - ya, zb - za
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return np.array([dx / norm, dy / norm, dz / norm] if norm > 0 else [1.0, 0.0, 0.0])
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,6 @@ move, and ``k`` steps laying the freed part back. No pick point lies in a tunnel
 from __future__ import annotations
 
 import bisect
-import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -24,7 +23,7 @@ from typing import Literal
 import numpy as np
 
 from polyroute.cables import portal_point
-from polyroute.encoding import Configuration, EncodeOptions, encode
+from polyroute.encoding import Configuration, EncodeOptions, encode, unit_tangent
 from polyroute.errors import ManipulationError
 from polyroute.graph import SpatialGraph
 from polyroute.routing import EditAction, EditPlan, plan_route
@@ -114,15 +113,6 @@ class ManipulationPlan:
         return len(self.steps)
 
 
-def _unit_tangent(samples_m: np.ndarray, sample: int) -> np.ndarray:
-    """Unit direction of a polyline at ``sample`` (central difference)."""
-    a, b = max(sample - 1, 0), min(sample + 1, len(samples_m) - 1)
-    (xa, ya, za), (xb, yb, zb) = samples_m[a].tolist(), samples_m[b].tolist()
-    dx, dy, dz = xb - xa, yb - ya, zb - za
-    norm = max(math.sqrt(dx * dx + dy * dy + dz * dz), 1e-12)
-    return np.array([dx / norm, dy / norm, dz / norm])
-
-
 class _Goal:
     """Place points from goal points (a Configuration) or from the goal sequence alone."""
 
@@ -150,17 +140,12 @@ class _Goal:
         _, self.spans, self.samples, self._room = cache[key]
 
     def _tangent(self, sample: int) -> np.ndarray:
-        return _unit_tangent(self.samples, sample)
+        return unit_tangent(self.samples, sample)
 
     @property
     def _clearance(self) -> np.ndarray:
-        """Clearance of the goal samples, NaN where not computed yet."""
-        return self._search().known
-
-    def _search(self) -> _RoomySearch:
-        if self._room is None:
-            self._room = _RoomySearch(self.graph, self.samples, None)
-        return self._room
+        """Clearance of the goal samples, NaN where not computed yet (goal points only)."""
+        return self._room.known
 
     def _roomy(self, a: int, b: int, *, target: int | None = None) -> int:
         """The sample of ``[a, b)`` nearest ``target`` with room for the gripper.
@@ -168,7 +153,7 @@ class _Goal:
         ``target`` defaults to the middle; without room anywhere, the sample with the most.
         """
         middle = (a + b - 1) // 2 if target is None else target
-        return self._search().nearest(a, b, middle, GRIPPER_ROOM_M)[0]
+        return self._room.nearest(a, b, middle, GRIPPER_ROOM_M)[0]
 
     def at(self, j: int) -> PlacePoint:
         vertex = self.plan.goal[j]
