@@ -322,13 +322,8 @@ def compiled_plan(
     """
     from polyroute.routing import compiled
 
-    n, m = len(current), len(goal)
-    data = np.array([*current, *goal, *remove, *insert], dtype=np.int64)
-    dirs = np.empty((n, m) if backtrace else (0, 0), dtype=np.uint8)
-    out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
-    cost, rev, start = compiled.solve(data, n, m, directed, backtrace, dirs, out)
-    del dirs
-    return cost, bool(rev), _steps(current, goal, rev, out, start, record) if backtrace else None
+    data = [*current, *goal, *remove, *insert]
+    return _general_plan(compiled.solve, data, current, goal, directed, backtrace, record)
 
 
 def compiled_tunnel_plan(
@@ -343,11 +338,24 @@ def compiled_tunnel_plan(
     """:func:`compiled_plan` with the element costs computed in the kernel from ``tunnels``."""
     from polyroute.routing import compiled
 
+    data = [*current, *goal, *sorted(tunnels)]
+    return _general_plan(compiled.solve_tunnels, data, current, goal, directed, backtrace, record)
+
+
+def _general_plan(
+    kernel: Any,
+    data: list[int],
+    current: tuple[int, ...],
+    goal: tuple[int, ...],
+    directed: bool,
+    backtrace: bool,
+    record: type,
+) -> tuple[int, bool, list[Step] | None]:
+    """Run a general-cost kernel (``solve`` or ``solve_tunnels``) on ``data`` with its buffers."""
     n, m = len(current), len(goal)
-    data = np.array([*current, *goal, *sorted(tunnels)], dtype=np.int64)
     dirs = np.empty((n, m) if backtrace else (0, 0), dtype=np.uint8)
     out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
-    cost, rev, start = compiled.solve_tunnels(data, n, m, directed, backtrace, dirs, out)
+    cost, rev, start = kernel(np.array(data, dtype=np.int64), n, m, directed, backtrace, dirs, out)
     del dirs
     return cost, bool(rev), _steps(current, goal, rev, out, start, record) if backtrace else None
 
