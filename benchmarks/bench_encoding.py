@@ -40,6 +40,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+from baseline import active, load_checkout  # noqa: E402
 from machine import describe  # noqa: E402
 
 from polyroute.routing import plan_route  # noqa: E402
@@ -47,58 +48,9 @@ from polyroute.routing import plan_route  # noqa: E402
 MODULES = ("scene", "decomposition", "graph", "encoding", "manipulation", "cables", "locate")
 
 
-def _polyroute_modules() -> dict[str, object]:
-    return {k: v for k, v in sys.modules.items() if k == "polyroute" or k.startswith("polyroute.")}
-
-
-@contextlib.contextmanager
-def active(pkg: SimpleNamespace):
-    """Make ``pkg``'s modules the ``polyroute`` of ``sys.modules`` while inside.
-
-    A baseline imports some modules lazily, inside functions (``from polyroute import x``); with
-    ours in ``sys.modules`` it would get ours. What it imports while active is kept with it.
-    """
-    if pkg.sys_modules is None:
-        yield
-        return
-    ours = _polyroute_modules()
-    for k in ours:
-        del sys.modules[k]
-    sys.modules.update(pkg.sys_modules)
-    try:
-        yield
-    finally:
-        pkg.sys_modules = _polyroute_modules()
-        for k in pkg.sys_modules:
-            del sys.modules[k]
-        sys.modules.update(ours)
-
-
 def load(directory: str | None) -> SimpleNamespace:
-    """The pipeline modules of the ``polyroute`` package in ``directory`` (ours if ``None``).
-
-    A baseline's modules are imported under the name ``polyroute`` and then taken out of
-    ``sys.modules`` again (see :func:`active`); ours are restored.
-    """
-    if directory is None:
-        modules = {m: importlib.import_module(f"polyroute.{m}") for m in MODULES}
-        return SimpleNamespace(**modules, name="ours", sys_modules=None)
-    ours = _polyroute_modules()
-    for k in ours:
-        del sys.modules[k]
-    sys.path.insert(0, directory)
-    try:
-        modules = {m: importlib.import_module(f"polyroute.{m}") for m in MODULES}
-        root = Path(modules["encoding"].__file__).resolve()
-        if not root.is_relative_to(Path(directory).resolve()):
-            raise SystemExit(f"--baseline {directory}: no polyroute package there")
-    finally:
-        sys.path.remove(directory)
-        theirs = _polyroute_modules()
-        for k in theirs:
-            del sys.modules[k]
-        sys.modules.update(ours)
-    return SimpleNamespace(**modules, name="before", sys_modules=theirs)
+    """The pipeline modules of ours, or of the checkout in ``directory``."""
+    return load_checkout(directory, MODULES)
 
 
 def setup(pkg: SimpleNamespace, cache_dir: str) -> SimpleNamespace:

@@ -33,7 +33,6 @@ or compiles it when there is no cache yet (``cache cold``, measured with an empt
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import platform
 import random
@@ -45,10 +44,14 @@ import time
 import tracemalloc
 from functools import partial
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from baseline import active, load_checkout  # noqa: E402
 
 from polyroute.routing import edit_distance, is_unit_cost, plan_route  # noqa: E402
 from polyroute.routing.plan import PYTHON_MAX_CELLS  # noqa: E402
@@ -139,27 +142,9 @@ def both_editops(levenshtein, cur, goal, rgoal):
     return levenshtein.editops(cur, goal), levenshtein.editops(cur, rgoal)
 
 
-def load_baseline(directory: str):
-    """``plan_route`` of the ``polyroute`` package in ``directory``, imported beside ours.
-
-    Its modules are imported under the name ``polyroute``, then removed from ``sys.modules`` (its
-    functions keep their own module globals), and our package is restored.
-    """
-    ours = {k: v for k, v in sys.modules.items() if k == "polyroute" or k.startswith("polyroute.")}
-    for k in ours:
-        del sys.modules[k]
-    sys.path.insert(0, directory)
-    try:
-        routing = importlib.import_module("polyroute.routing")
-        if not Path(routing.__file__).resolve().is_relative_to(Path(directory).resolve()):
-            raise SystemExit(f"--baseline {directory}: no polyroute package there")
-        plan = routing.plan_route
-    finally:
-        sys.path.remove(directory)
-        for k in [k for k in sys.modules if k == "polyroute" or k.startswith("polyroute.")]:
-            del sys.modules[k]
-        sys.modules.update(ours)
-    return plan
+def load_baseline(directory: str) -> SimpleNamespace:
+    """The routing package of the checkout in ``directory`` (run it inside ``active``)."""
+    return load_checkout(directory, ("routing",))
 
 
 def plan_key(plan) -> tuple:
@@ -282,9 +267,11 @@ def main() -> None:
                     f"{fmt(t_plan / t_rf) if t_rf else '-':>8} {mem:>8.1f}"
                 )
                 if before is not None:
-                    run_before = partial(before, cur, goal, tunnels=tunnels)
-                    assert plan_key(run_before()) == plan_key(run_plan()), (n, kind)
-                    t_before = median_us(run_before, budget, reps)
+                    run_before = partial(before.routing.plan_route, cur, goal, tunnels=tunnels)
+                    ours_key = plan_key(run_plan())
+                    with active(before):  # its lazily imported kernels are its own
+                        assert plan_key(run_before()) == ours_key, (n, kind)
+                        t_before = median_us(run_before, budget, reps)
                     line += f" {fmt(t_before):>9} {fmt(t_before / t_plan):>11}"
                 print(line, flush=True)
     print("naive is skipped above n = 1000 (it would take minutes); rapidfuzz times two editops")
