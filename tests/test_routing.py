@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
+import pickle
 import subprocess
 import sys
 import textwrap
@@ -27,6 +29,7 @@ from polyroute.routing import (  # noqa: E402
     tunnel_extra,
 )
 from polyroute.routing.cost import Problem  # noqa: E402
+from polyroute.sequences import reduce_slack  # noqa: E402
 
 import routing_reference as ref  # noqa: E402
 
@@ -436,3 +439,80 @@ def test_routing_does_not_load_heavy_backends():
         [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True
     )
     assert out.stdout.strip() == ""
+
+
+# --- the compiled path's own screen and the lazily built records ---------------------------------
+
+
+class FakeSpatialGraph(FakeGraph):
+    """A graph with the spatial graph's ``n_cells``: the kernels screen the vertex range."""
+
+    def __init__(self, n, tunnels=()):
+        super().__init__(n, tunnels)
+        self.n_cells = n
+
+
+long_sequence = st.lists(st.integers(-1, 5), min_size=12, max_size=40)
+
+
+@profile(300)
+@given(long_sequence, long_sequence, tunnel_set, st.booleans())
+def test_slack_found_by_the_kernel_screen_is_reduced_as_in_python(current, goal, tunnels, directed):
+    # Long enough for the compiled kernels, which find slack themselves and hand it back.
+    plan = plan_route(current, goal, tunnels=tunnels, directed=directed)
+    cur, gol = reduce_slack(current), reduce_slack(goal)
+    expected = plan_route(cur, gol, tunnels=tunnels, directed=directed, reduce_slack=False)
+    assert plan == expected and plan.current == cur
+    assert edit_distance(current, goal, tunnels=tunnels, directed=directed) == plan.cost
+    check_plan(plan)
+
+
+@pytest.mark.parametrize("where", ["current", "goal"])
+@pytest.mark.parametrize("slack", [True, False])
+def test_kernel_screen_reports_unknown_vertices(where, slack):
+    sequences = {"current": list(range(-1, 30)), "goal": list(range(29, -2, -1))}
+    sequences[where][7] = 30  # the graph has cells 0..29
+    graph = FakeSpatialGraph(30)
+    message = rf"{where}\[7\] = 30 is not a vertex of the graph; valid vertices: -1 \(outside\)"
+    with pytest.raises(RoutingError, match=message):
+        plan_route(sequences["current"], sequences["goal"], graph=graph, reduce_slack=slack)
+    with pytest.raises(RoutingError, match=message):
+        edit_distance(sequences["current"], sequences["goal"], graph=graph, reduce_slack=slack)
+    sequences[where][7] = 29 if where == "current" else 1
+    plan = plan_route(sequences["current"], sequences["goal"], graph=graph, reduce_slack=slack)
+    check_plan(plan)
+
+
+@profile(200)
+@given(long_sequence, long_sequence, tunnel_set, st.booleans())
+def test_lazy_records_equal_the_eager_plan(current, goal, tunnels, directed):
+    lazy = plan_route(current, goal, tunnels=tunnels, directed=directed, reduce_slack=False)
+    probe = plan_route(current, goal, tunnels=tunnels, directed=directed, reduce_slack=False)
+    # one record at a time, before and after the others are built
+    singles = [probe.action(k) for k in range(len(lazy.alignment))]
+    rows = lazy.alignment.tolist()
+    eager = EditPlan(
+        lazy.cost, lazy.reversed, lazy.current, lazy.goal, lazy.actions, directed, lazy.tunnels
+    )
+    assert singles == list(lazy.actions) == list(eager.actions)
+    assert probe.action(-1) == lazy.actions[-1]
+    assert eager.alignment.tolist() == rows
+    assert [(dp.OPS[op], i, j, c) for op, i, j, c in rows] == [
+        (a.op, -1 if a.i is None else a.i, -1 if a.j is None else a.j, a.cost)
+        for a in eager.actions
+    ]
+    assert lazy == eager and hash(lazy) == hash(eager) and repr(lazy) == repr(eager)
+    assert pickle.loads(pickle.dumps(lazy)) == lazy and copy.copy(lazy) == lazy
+
+
+def test_alignment_is_read_only_and_the_plan_frozen():
+    plan = plan_route(list(range(-1, 30)), list(range(29, -2, -1)))
+    with pytest.raises(ValueError):
+        plan.alignment[0, 0] = 3
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        plan.goal = ()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        del plan.cost
+    with pytest.raises(IndexError):
+        plan.action(len(plan.alignment))
+    assert plan.reversed and plan.cost == 0 and plan.edits == ()

@@ -42,6 +42,11 @@ _FILL_SIGNATURE = f"int64({_I64}, {_I64}, {_I64}, {_I64}, uint8[:, ::1], boolean
 _SOLVE_SIGNATURE = (
     f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[:, ::1], int64[:, ::1])"
 )
+_TUNNELS_SIGNATURE = (
+    f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[:, ::1], int64[:, ::1], "
+    "int64, boolean)"
+)
+_SCREEN_SIGNATURE = f"int64({_I64}, int64, int64, int64, boolean)"
 _ELEMENT_COST_SIGNATURE = f"int64(int64, int64, int64, {_I64})"
 _U64_2D = "uint64[:, ::1]"
 _MASKS_SIGNATURE = f"void({_I64}, {_I64}, {_U64_2D})"
@@ -49,8 +54,12 @@ _BITS_SIGNATURE = f"int64({_U64_2D}, int64, boolean, {_U64_2D}, {_U64_2D}, boole
 _PREFIX_SIGNATURE = "int64(uint64[::1], int64)"
 _UNIT_SIGNATURE = (
     f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, {_U64_2D}, {_U64_2D}, "
-    f"{_U64_2D}, int64[:, ::1])"
+    f"{_U64_2D}, int64[:, ::1], int64, boolean)"
 )
+
+#: :func:`screen` results, returned negated as the cost of :func:`solve_tunnels` and
+#: :func:`solve_unit`: a vertex at or above the limit, slack (a repeat or ``x y x``) to reduce.
+UNKNOWN_VERTEX, HAS_SLACK = 1, 2
 
 
 @njit(_MATCH_SIGNATURE, cache=True, nogil=True)
@@ -225,6 +234,25 @@ def solve(
     return cost, rev, k
 
 
+@njit(_SCREEN_SIGNATURE, cache=True, nogil=True)
+def screen(data: np.ndarray, n: int, m: int, limit: int, check_slack: bool) -> int:
+    """What the Python caller must handle before a plan: ``0`` (nothing), or a reason.
+
+    :data:`UNKNOWN_VERTEX` when an entry of ``data[: n + m]`` (current, then goal) is at or above
+    ``limit``; else :data:`HAS_SLACK` when ``check_slack`` and either sequence has a repeat or
+    an ``x y x`` window (what :func:`polyroute.sequences.reduce_slack` would change).
+    """
+    for k in range(n + m):
+        if data[k] >= limit:
+            return UNKNOWN_VERTEX
+    if check_slack:
+        for start, stop in ((0, n), (n, n + m)):
+            for k in range(start + 1, stop):
+                if data[k] == data[k - 1] or (k - 2 >= start and data[k] == data[k - 2]):
+                    return HAS_SLACK
+    return 0
+
+
 @njit(_ELEMENT_COST_SIGNATURE, cache=True, nogil=True)
 def element_cost(vertex: int, k: int, length: int, tunnels: np.ndarray) -> int:
     """``1 + 2 * min(k, length - 1 - k)`` for a vertex in the sorted ``tunnels``, else 1."""
@@ -234,7 +262,7 @@ def element_cost(vertex: int, k: int, length: int, tunnels: np.ndarray) -> int:
     return 1
 
 
-@njit(_SOLVE_SIGNATURE, cache=True, nogil=True)
+@njit(_TUNNELS_SIGNATURE, cache=True, nogil=True)
 def solve_tunnels(
     data: np.ndarray,
     n: int,
@@ -243,12 +271,19 @@ def solve_tunnels(
     backtrace: bool,
     dirs: np.ndarray,
     out: np.ndarray,
+    limit: int,
+    check_slack: bool,
 ) -> tuple[int, int, int]:
     """:func:`solve` with the element costs computed here from the tunnel vertices.
 
     ``data`` is ``current (n), goal (m), tunnel vertices (sorted)``; the costs are those of
-    :func:`polyroute.routing.cost.element_costs`.
+    :func:`polyroute.routing.cost.element_costs`. The sequences are first checked by
+    :func:`screen` with ``limit`` and ``check_slack``; when it finds something the result is
+    ``(-reason, 0, n + m)`` and nothing is solved.
     """
+    reason = screen(data, n, m, limit, check_slack)
+    if reason:
+        return -reason, 0, n + m
     tunnels = data[n + m :]
     full = np.empty(2 * (n + m), dtype=np.int64)
     full[: n + m] = data[: n + m]
@@ -371,8 +406,12 @@ def solve_unit(
     vps: np.ndarray,
     vns: np.ndarray,
     out: np.ndarray,
+    limit: int,
+    check_slack: bool,
 ) -> tuple[int, int, int]:
     """:func:`solve` for unit costs, by :func:`bits_fill` (``2 n m`` bits kept, not ``8 n m``).
+
+    The sequences are first checked as in :func:`solve_tunnels`.
 
     Args:
         data: ``current (n), goal (m)`` in one array.
@@ -384,10 +423,15 @@ def solve_unit(
         vps: ``(m + 1, ceil(n / 64))`` scratch for the backtrace.
         vns: the same.
         out: see :func:`solve`.
+        limit: see :func:`screen`.
+        check_slack: see :func:`screen`.
 
     Returns:
-        See :func:`solve`.
+        See :func:`solve` and :func:`solve_tunnels`.
     """
+    reason = screen(data, n, m, limit, check_slack)
+    if reason:
+        return -reason, 0, n + m
     cur = data[:n]
     goal = data[n : n + m]
     match_masks(cur, goal, masks)

@@ -289,7 +289,8 @@ def backtrace(problem: Problem, matrix: Any) -> list[Step]:
     return steps
 
 
-_OPS = ("keep", "replace", "remove", "insert")
+#: ``limit`` of the compiled kernels' screen when no vertex is out of range.
+NO_LIMIT = 2**62
 
 
 def compiled_plan(
@@ -322,8 +323,12 @@ def compiled_plan(
     """
     from polyroute.routing import compiled
 
-    data = [*current, *goal, *remove, *insert]
-    return _general_plan(compiled.solve, data, current, goal, directed, backtrace, record)
+    n, m = len(current), len(goal)
+    data = np.array([*current, *goal, *remove, *insert], dtype=np.int64)
+    dirs, out = _general_buffers(n, m, backtrace)
+    cost, rev, start = compiled.solve(data, n, m, directed, backtrace, dirs, out)
+    del dirs
+    return cost, bool(rev), _steps(current, goal, rev, out[start:], record) if backtrace else None
 
 
 def compiled_tunnel_plan(
@@ -333,31 +338,35 @@ def compiled_tunnel_plan(
     *,
     directed: bool,
     backtrace: bool,
-    record: type = tuple,
-) -> tuple[int, bool, list[Step] | None]:
-    """:func:`compiled_plan` with the element costs computed in the kernel from ``tunnels``."""
+    record: type | None = tuple,
+    limit: int = NO_LIMIT,
+    check_slack: bool = False,
+) -> tuple[int, bool, Any]:
+    """:func:`compiled_plan` with the element costs computed in the kernel from ``tunnels``.
+
+    With ``record=None`` the backtrace is returned as its ``(K, 4)`` rows ``(op, i, j, cost)``
+    (codes of :data:`OPS`, ``-1`` for a missing index) instead of steps. With ``limit`` or
+    ``check_slack`` the kernel first screens the sequences (see
+    :func:`polyroute.routing.compiled.screen`); a negative cost is the reason it found, and
+    nothing was solved.
+    """
     from polyroute.routing import compiled
 
-    data = [*current, *goal, *sorted(tunnels)]
-    return _general_plan(compiled.solve_tunnels, data, current, goal, directed, backtrace, record)
-
-
-def _general_plan(
-    kernel: Any,
-    data: list[int],
-    current: tuple[int, ...],
-    goal: tuple[int, ...],
-    directed: bool,
-    backtrace: bool,
-    record: type,
-) -> tuple[int, bool, list[Step] | None]:
-    """Run a general-cost kernel (``solve`` or ``solve_tunnels``) on ``data`` with its buffers."""
     n, m = len(current), len(goal)
+    data = np.array([*current, *goal, *sorted(tunnels)], dtype=np.int64)
+    dirs, out = _general_buffers(n, m, backtrace)
+    cost, rev, start = compiled.solve_tunnels(
+        data, n, m, directed, backtrace, dirs, out, limit, check_slack
+    )
+    del dirs
+    return cost, bool(rev), _backtrace(current, goal, rev, out[start:], backtrace, record)
+
+
+def _general_buffers(n: int, m: int, backtrace: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The choice matrix and the output rows of a general-cost kernel."""
     dirs = np.empty((n, m) if backtrace else (0, 0), dtype=np.uint8)
     out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
-    cost, rev, start = kernel(np.array(data, dtype=np.int64), n, m, directed, backtrace, dirs, out)
-    del dirs
-    return cost, bool(rev), _steps(current, goal, rev, out, start, record) if backtrace else None
+    return dirs, out
 
 
 def compiled_unit_plan(
@@ -366,9 +375,11 @@ def compiled_unit_plan(
     *,
     directed: bool,
     backtrace: bool,
-    record: type = tuple,
-) -> tuple[int, bool, list[Step] | None]:
-    """:func:`compiled_plan` for unit costs, by the compiled bit-parallel kernel."""
+    record: type | None = tuple,
+    limit: int = NO_LIMIT,
+    check_slack: bool = False,
+) -> tuple[int, bool, Any]:
+    """:func:`compiled_tunnel_plan` for unit costs, by the compiled bit-parallel kernel."""
     from polyroute.routing import compiled
 
     n, m = len(current), len(goal)
@@ -379,30 +390,54 @@ def compiled_unit_plan(
     vps = np.empty((rows, words), dtype=np.uint64)
     vns = np.empty((rows, words), dtype=np.uint64)
     out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
-    cost, rev, start = compiled.solve_unit(data, n, m, directed, backtrace, masks, vps, vns, out)
+    cost, rev, start = compiled.solve_unit(
+        data, n, m, directed, backtrace, masks, vps, vns, out, limit, check_slack
+    )
     del masks, vps, vns
-    return cost, bool(rev), _steps(current, goal, rev, out, start, record) if backtrace else None
+    return cost, bool(rev), _backtrace(current, goal, rev, out[start:], backtrace, record)
 
 
-def _steps(
+def _backtrace(
     current: tuple[int, ...],
     goal: tuple[int, ...],
     rev: int,
-    out: np.ndarray,
-    start: int,
-    record: type = tuple,
+    rows: np.ndarray,
+    backtrace: bool,
+    record: type | None,
+) -> Any:
+    """What the compiled plans return for their backtrace rows: nothing, the rows or steps."""
+    if not backtrace:
+        return None
+    return rows if record is None else _steps(current, goal, rev, rows, record)
+
+
+#: Operation of each op code in the compiled kernels' rows.
+OPS = ("keep", "replace", "remove", "insert")
+
+
+def steps_from_rows(
+    current: tuple[int, ...], goal_used: tuple[int, ...], rows: Any, record: type = tuple
 ) -> list[Step]:
-    """The rows ``(op, i, j, cost)`` of a compiled backtrace as steps of type ``record``."""
-    used = goal[::-1] if rev else goal
-    ops = _OPS
+    """Rows ``(op, i, j, cost)`` of a compiled backtrace as steps of type ``record``.
+
+    ``goal_used`` is the goal in the orientation the rows refer to.
+    """
+    ops = OPS
     new = tuple.__new__
     steps: list[Step] = []
     append = steps.append
-    for op, i, j, c in out[start:].tolist():
+    for op, i, j, c in rows.tolist() if isinstance(rows, np.ndarray) else rows:
         if op == 2:
             append(new(record, ("remove", i, None, current[i], None, c)))
         elif op == 3:
-            append(new(record, ("insert", None, j, None, used[j], c)))
+            append(new(record, ("insert", None, j, None, goal_used[j], c)))
         else:
-            append(new(record, (ops[op], i, j, current[i], used[j], c)))
+            append(new(record, (ops[op], i, j, current[i], goal_used[j], c)))
     return steps
+
+
+def _steps(
+    current: tuple[int, ...], goal: tuple[int, ...], rev: int, rows: np.ndarray, record: type
+) -> list[Step]:
+    """:func:`steps_from_rows` of rows computed against ``goal`` read as given or reversed."""
+    return steps_from_rows(current, goal[::-1] if rev else goal, rows, record)

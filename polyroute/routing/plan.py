@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import FrozenInstanceError
 from operator import ne
 from typing import Any, Literal, NamedTuple, Protocol
 
@@ -60,19 +60,13 @@ class EditAction(NamedTuple):
     cost: int
 
 
-_new_tuple = tuple.__new__
+#: Op code of each operation in :attr:`EditPlan.alignment` (its index in this tuple).
+OPS: tuple[Op, ...] = dp.OPS  # type: ignore[assignment]
+_OP_CODE = {op: code for code, op in enumerate(OPS)}
 
 
-def _actions(steps: list[dp.Step]) -> tuple[EditAction, ...]:
-    """The steps as actions (a step has the fields of an action, in order)."""
-    if steps and type(steps[0]) is EditAction:
-        return tuple(steps)  # type: ignore[arg-type]
-    return tuple([_new_tuple(EditAction, step) for step in steps])
-
-
-@dataclass(frozen=True, slots=True)
 class EditPlan:
-    """The cheapest alignment of a current configuration to a goal configuration.
+    """The cheapest alignment of a current configuration to a goal configuration (immutable).
 
     Attributes:
         cost: total cost, the sum of the action costs.
@@ -80,22 +74,158 @@ class EditPlan:
         current: the current sequence as used (after slack reduction when requested).
         goal: the goal sequence as used: after slack reduction, in the orientation used.
         actions: every alignment step, keeps included, in order of increasing ``i`` and ``j``.
+        alignment: the same steps as a read-only ``(K, 4)`` int64 array.
         directed: whether the cable has a fixed head and tail (the goal was not reversed).
         tunnels: the tunnel vertices the costs were computed with.
+
+    A plan from :func:`plan_route` holds the kernel's backtrace rows and builds the
+    :class:`EditAction` records on the first read of :attr:`actions` (building them is most of
+    a small plan's cost, and the closed loop reads only the first edit, through
+    :attr:`alignment`).
     """
+
+    __slots__ = ("cost", "reversed", "current", "goal", "directed", "tunnels", "_actions", "_rows")
+    __match_args__ = ("cost", "reversed", "current", "goal", "actions", "directed", "tunnels")
 
     cost: int
     reversed: bool
     current: tuple[int, ...]
     goal: tuple[int, ...]
-    actions: tuple[EditAction, ...]
-    directed: bool = False
-    tunnels: frozenset[int] = frozenset()
+    directed: bool
+    tunnels: frozenset[int]
+
+    def __init__(
+        self,
+        cost: int,
+        reversed: bool,  # noqa: A002 -- the attribute's name
+        current: tuple[int, ...],
+        goal: tuple[int, ...],
+        actions: Iterable[EditAction],
+        directed: bool = False,
+        tunnels: frozenset[int] = frozenset(),
+    ) -> None:
+        _fill(self, cost, reversed, current, goal, directed, tunnels, tuple(actions), None)
+
+    @classmethod
+    def from_alignment(
+        cls,
+        cost: int,
+        reversed: bool,  # noqa: A002 -- the attribute's name
+        current: tuple[int, ...],
+        goal: tuple[int, ...],
+        alignment: np.ndarray,
+        directed: bool = False,
+        tunnels: frozenset[int] = frozenset(),
+    ) -> EditPlan:
+        """A plan from its :attr:`alignment` rows (the actions are built when first read)."""
+        rows = alignment
+        if type(rows) is not np.ndarray or rows.dtype != np.int64 or rows.ndim != 2:
+            rows = np.asarray(alignment, dtype=np.int64).reshape(-1, 4)
+        plan = object.__new__(cls)
+        _fill(plan, cost, reversed, current, goal, directed, tunnels, None, rows)
+        return plan
+
+    @property
+    def actions(self) -> tuple[EditAction, ...]:
+        """Every alignment step as an :class:`EditAction`, keeps included."""
+        actions = self._actions
+        if actions is None:
+            actions = tuple(dp.steps_from_rows(self.current, self.goal, self._rows, EditAction))
+            _SET_ACTIONS(self, actions)
+        return actions  # type: ignore[return-value]
+
+    @property
+    def alignment(self) -> np.ndarray:
+        """The steps as rows ``(op, i, j, cost)``: op codes index :data:`OPS`, ``-1`` = none."""
+        rows = self._rows
+        if rows is not None:
+            if rows.flags.writeable:
+                rows.flags.writeable = False  # the lazy actions are built from these rows
+        else:
+            rows = np.array(
+                [
+                    (_OP_CODE[a.op], -1 if a.i is None else a.i, -1 if a.j is None else a.j, a.cost)
+                    for a in self._actions  # type: ignore[union-attr]
+                ],
+                dtype=np.int64,
+            ).reshape(-1, 4)
+            rows.flags.writeable = False
+            _SET_ROWS(self, rows)
+        return rows  # type: ignore[return-value]
+
+    def action(self, index: int) -> EditAction:
+        """``actions[index]``, without building the other records."""
+        if self._actions is not None:
+            return self._actions[index]
+        row = self._rows[index].tolist()  # type: ignore[index]
+        return dp.steps_from_rows(self.current, self.goal, [row], EditAction)[0]
 
     @property
     def edits(self) -> tuple[EditAction, ...]:
         """The actions that do something (every action but the keeps)."""
         return tuple(a for a in self.actions if a.op != "keep")
+
+    def _key(self) -> tuple:
+        return (
+            self.cost,
+            self.reversed,
+            self.current,
+            self.goal,
+            self.actions,
+            self.directed,
+            self.tunnels,
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return self._key() == other._key()  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __repr__(self) -> str:
+        fields = ", ".join(
+            f"{name}={value!r}"
+            for name, value in zip(self.__match_args__, self._key(), strict=True)
+        )
+        return f"EditPlan({fields})"
+
+    def __reduce__(self) -> tuple:
+        return (EditPlan, self._key())
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise FrozenInstanceError(f"cannot assign to field {name!r}")
+
+    def __delattr__(self, name: str) -> None:
+        raise FrozenInstanceError(f"cannot delete field {name!r}")
+
+
+def _fill(
+    plan: EditPlan,
+    cost: int,
+    rev: bool,
+    current: tuple[int, ...],
+    goal: tuple[int, ...],
+    directed: bool,
+    tunnels: frozenset[int],
+    actions: tuple[EditAction, ...] | None,
+    rows: np.ndarray | None,
+) -> None:
+    """Set every slot of a new plan (through the slot descriptors: ``__setattr__`` refuses)."""
+    set_cost, set_rev, set_cur, set_goal, set_dir, set_tun, set_actions, set_rows = _SLOT_SETTERS
+    set_cost(plan, cost)
+    set_rev(plan, rev)
+    set_cur(plan, current)
+    set_goal(plan, goal)
+    set_dir(plan, directed)
+    set_tun(plan, tunnels)
+    set_actions(plan, actions)
+    set_rows(plan, rows)
+
+
+_SLOT_SETTERS = tuple(getattr(EditPlan, name).__set__ for name in EditPlan.__slots__)
+_SET_ACTIONS, _SET_ROWS = _SLOT_SETTERS[-2:]
 
 
 def plan_route(
@@ -125,10 +255,46 @@ def plan_route(
     Raises:
         RoutingError: an entry is not an integer, is NaN or below -1, or is unknown to ``graph``.
     """
-    cur, gol, tunnel_set = _prepare(current, goal, tunnels, reduce_slack, graph)
-    cost, rev, steps = _solve(cur, gol, tunnel_set, directed=directed, backtrace=True)
-    actions = _actions(steps)  # type: ignore[arg-type]
-    return EditPlan(cost, rev, cur, gol[::-1] if rev else gol, actions, directed, tunnel_set)
+    cur, gol, tunnel_set, cost, rev, steps = _plan(
+        current, goal, tunnels, directed, reduce_slack, graph, backtrace=True
+    )
+    used = gol[::-1] if rev else gol
+    if isinstance(steps, np.ndarray):
+        return EditPlan.from_alignment(cost, rev, cur, used, steps, directed, tunnel_set)
+    return EditPlan(cost, rev, cur, used, _actions(steps), directed, tunnel_set)  # type: ignore[arg-type]
+
+
+def _actions(steps: list[dp.Step]) -> tuple[EditAction, ...]:
+    """The steps as actions (a step has the fields of an action, in order)."""
+    if steps and type(steps[0]) is EditAction:
+        return tuple(steps)  # type: ignore[arg-type]
+    return tuple([tuple.__new__(EditAction, step) for step in steps])
+
+
+def _plan(
+    current: Any,
+    goal: Any,
+    tunnels: Iterable[int],
+    directed: bool,
+    slack: bool,
+    graph: GraphLike | None,
+    *,
+    backtrace: bool,
+) -> tuple[tuple[int, ...], tuple[int, ...], frozenset[int], int, bool, Any]:
+    """``(current, goal, tunnels, cost, reversed, backtrace)`` with the inputs as used.
+
+    The backtrace is compiled rows (an array) or steps (a list). A compiled kernel screens the
+    sequences itself (vertices beyond the graph, slack to reduce); only when it finds
+    something do the checks and the reduction run here, and the plan is made again.
+    """
+    cur, gol, tunnel_set, limit = _validated(current, goal, tunnels, graph)
+    if (len(cur) + 1) * (len(gol) + 1) > PYTHON_MAX_CELLS:
+        cost, rev, rows = _compiled(cur, gol, tunnel_set, directed, backtrace, limit, slack)
+        if cost >= 0:
+            return cur, gol, tunnel_set, cost, rev, rows
+    cur, gol = _checked(graph, cur, gol, slack, limit)
+    cost, rev, steps = _solve(cur, gol, tunnel_set, directed=directed, backtrace=backtrace)
+    return cur, gol, tunnel_set, cost, rev, steps
 
 
 def edit_distance(
@@ -144,8 +310,7 @@ def edit_distance(
 
     Arguments and errors are those of :func:`plan_route`.
     """
-    cur, gol, tunnel_set = _prepare(current, goal, tunnels, reduce_slack, graph)
-    return _solve(cur, gol, tunnel_set, directed=directed, backtrace=False)[0]
+    return _plan(current, goal, tunnels, directed, reduce_slack, graph, backtrace=False)[3]
 
 
 def is_unit_cost(
@@ -158,14 +323,25 @@ def is_unit_cost(
     return _unit_cost(*_prepare(current, goal, tunnels, reduce_slack, None))
 
 
+_INT_ONLY = {int}
+_NO_TUNNELS: frozenset[int] = frozenset()
+
+
 def _plain_ints(values: tuple | list | frozenset | set) -> bool:
     """Whether every entry is a plain ``int`` (not a bool) and none is below -1."""
-    return not values or (set(map(type, values)) == {int} and min(values) >= OUTSIDE)
+    return not values or (set(map(type, values)) == _INT_ONLY and min(values) >= OUTSIDE)
 
 
 def _sequence(value: Any, name: str) -> tuple[int, ...]:
-    # An exact list or tuple has no .vertices: skip the (failing) attribute lookup.
-    vertices = value if type(value) in (list, tuple) else getattr(value, "vertices", value)
+    kind = type(value)
+    if kind is tuple or kind is list:
+        # The common case, first: plain ints (not bools), none below -1. An exact list or
+        # tuple has no .vertices, so the attribute lookup is skipped too.
+        if not value or (set(map(type, value)) == _INT_ONLY and min(value) >= OUTSIDE):
+            return value if kind is tuple else tuple(value)
+        vertices = value
+    else:
+        vertices = getattr(value, "vertices", value)
     if vertices is None:
         raise RoutingError(f"{name} is None; expected a sequence of integer vertices")
     if isinstance(vertices, np.ndarray) and vertices.dtype.kind in "iu":
@@ -203,23 +379,88 @@ def _prepare(
     graph: GraphLike | None,
 ) -> tuple[tuple[int, ...], tuple[int, ...], frozenset[int]]:
     """Validated, slack-reduced current and goal, and the tunnel set."""
+    cur, gol, tunnel_set, limit = _validated(current, goal, tunnels, graph)
+    cur, gol = _checked(graph, cur, gol, slack, limit)
+    return cur, gol, tunnel_set
+
+
+def _validated(
+    current: Any, goal: Any, tunnels: Iterable[int], graph: GraphLike | None
+) -> tuple[tuple[int, ...], tuple[int, ...], frozenset[int], int]:
+    """Sequences of plain ints, the tunnel set, and the vertex limit left to check.
+
+    The limit is the spatial graph's cell count (every vertex below it is known; the caller
+    checks it, by :func:`_checked` or a compiled kernel's screen), else no limit: the vertices
+    of another graph are checked here.
+    """
     cur = _sequence(current, "current")
     gol = _sequence(goal, "goal")
     if isinstance(tunnels, int):
         tunnels = (tunnels,)
     if type(tunnels) is frozenset and _plain_ints(tunnels):
         tunnel_set = tunnels
+    elif tunnels == ():
+        tunnel_set = _NO_TUNNELS
     else:
         tunnel_set = frozenset(_sequence(tunnels, "tunnels"))
+    limit = dp.NO_LIMIT
     if graph is not None:
+        if tunnel_set:
+            _check_known(graph, tuple(sorted(tunnel_set)), "tunnels")
+        n_cells = getattr(graph, "n_cells", None)
+        if type(n_cells) is int:
+            limit = n_cells  # a spatial graph's vertices are -1..n_cells-1
+        else:
+            _check_known(graph, cur, "current")
+            _check_known(graph, gol, "goal")
+        if graph.tunnel_vertices:
+            tunnel_set = tunnel_set | frozenset(graph.tunnel_vertices)
+    return cur, gol, tunnel_set, limit
+
+
+def _checked(
+    graph: GraphLike | None, cur: tuple[int, ...], gol: tuple[int, ...], slack: bool, limit: int
+) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The checks :func:`_validated` left to its caller, and the slack reduction."""
+    if graph is not None and limit != dp.NO_LIMIT:
         _check_known(graph, cur, "current")
         _check_known(graph, gol, "goal")
-        _check_known(graph, tuple(sorted(tunnel_set)), "tunnels")
-        tunnel_set = tunnel_set | frozenset(graph.tunnel_vertices)
     if slack:
         cur = _reduced(cur)
         gol = _reduced(gol)
-    return cur, gol, tunnel_set
+    return cur, gol
+
+
+def _compiled(
+    cur: tuple[int, ...],
+    gol: tuple[int, ...],
+    tunnels: frozenset[int],
+    directed: bool,
+    backtrace: bool,
+    limit: int,
+    slack: bool,
+) -> tuple[int, bool, np.ndarray | None]:
+    """A compiled plan with its backtrace as rows; a negative cost when the screen objected."""
+    if _unit_cost(cur, gol, tunnels):
+        return dp.compiled_unit_plan(
+            cur,
+            gol,
+            directed=directed,
+            backtrace=backtrace,
+            record=None,
+            limit=limit,
+            check_slack=slack,
+        )
+    return dp.compiled_tunnel_plan(
+        cur,
+        gol,
+        tunnels,
+        directed=directed,
+        backtrace=backtrace,
+        record=None,
+        limit=limit,
+        check_slack=slack,
+    )
 
 
 def _unit_cost(cur: tuple[int, ...], gol: tuple[int, ...], tunnels: frozenset[int]) -> bool:
@@ -228,6 +469,7 @@ def _unit_cost(cur: tuple[int, ...], gol: tuple[int, ...], tunnels: frozenset[in
 
 
 def _check_known(graph: GraphLike, sequence: tuple[int, ...], name: str) -> None:
+    """Raise a :class:`RoutingError` naming the first entry of ``sequence`` not in ``graph``."""
     n_cells = getattr(graph, "n_cells", None)
     if type(n_cells) is int and (not sequence or max(sequence) < n_cells):
         return  # a spatial graph's vertices are -1..n_cells-1; entries are >= -1 already
