@@ -41,7 +41,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 
 from baseline import active, load_checkout  # noqa: E402
-from machine import describe  # noqa: E402
+from machine import describe, host_speed_us  # noqa: E402
 
 from polyroute.routing import plan_route  # noqa: E402
 
@@ -87,15 +87,6 @@ def interleaved(
         for key, fn in fns.items():
             times[key].append(run(key, fn))
     return times
-
-
-def host_speed_us() -> float:
-    times = []
-    for _ in range(200):
-        t = time.perf_counter()
-        sum(range(1000))
-        times.append(time.perf_counter() - t)
-    return statistics.median(times) * 1e6
 
 
 def encoding_table(ours: SimpleNamespace, before: SimpleNamespace | None) -> None:

@@ -14,7 +14,9 @@ Columns, all medians of repeated ``time.perf_counter_ns`` runs, in microseconds:
 
 * ``kernel``: the kernel ``plan_route`` uses: ``bits`` (unit costs, bit-parallel) or ``dp``
   (tunnel costs), in pure Python (``/py``, up to ``PYTHON_MAX_CELLS``) or compiled (``/jit``).
-* ``plan``: ``plan_route`` (validation, slack reduction, both directions, backtrace, actions).
+* ``plan``: ``plan_route`` (validation, slack reduction, both directions, backtrace as the
+  plan's ``alignment`` rows; the ``EditAction`` records are built on first read of ``actions``).
+* ``+records``: ``plan_route`` and then reading ``plan.actions`` (every record built).
 * ``cost``: ``edit_distance`` (both directions, no backtrace).
 * ``naive``: the plainest pure-Python DP with the same cost model: full matrix for both
   directions, then backtrace (skipped above n = 1000).
@@ -52,6 +54,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from baseline import active, load_checkout  # noqa: E402
+from machine import host_speed_us  # noqa: E402
 
 from polyroute.routing import edit_distance, is_unit_cost, plan_route  # noqa: E402
 from polyroute.routing.plan import PYTHON_MAX_CELLS  # noqa: E402
@@ -224,11 +227,12 @@ def main() -> None:
         f"numba    : {numba.__version__}; first compiled plan in a fresh process: "
         f"{cold:.2f} s cache cold (compile), {warm:.2f} s cache warm (import + load)"
     )
+    print(f"host     : sum(range(1000)) takes {host_speed_us():.1f} us in this process")
     print("times: median microseconds; ratios: naive/plan and plan/rapidfuzz")
     header = (
         f"{'n=m':>5} {'tunnels':>7} {'goal':>6} {'cost':>6} {'kernel':>9} {'plan':>9} "
-        f"{'cost-only':>9} {'naive':>11} {'rapidfuzz':>9} {'naive/plan':>10} {'plan/rf':>8} "
-        f"{'peak MB':>8}"
+        f"{'+records':>9} {'cost-only':>9} {'naive':>11} {'rapidfuzz':>9} {'naive/plan':>10} "
+        f"{'plan/rf':>8} {'peak MB':>8}"
     )
     if before is not None:
         header += f" {'before':>9} {'before/plan':>11}"
@@ -244,6 +248,7 @@ def main() -> None:
                 cost = edit_distance(cur, goal, tunnels=tunnels)
                 run_plan = partial(plan_route, cur, goal, tunnels=tunnels)
                 t_plan = median_us(run_plan, budget, reps)
+                t_records = median_us(lambda run=run_plan: run().actions, budget, reps)
                 t_cost = median_us(partial(edit_distance, cur, goal, tunnels=tunnels), budget, reps)
                 t_naive = None
                 if n <= 1000:
@@ -261,7 +266,7 @@ def main() -> None:
                 kernel = ("bits" if unit else "dp") + ("/jit" if jit else "/py")
                 line = (
                     f"{n:>5} {'yes' if tunnels else 'no':>7} {kind:>6} {cost:>6} {kernel:>9} "
-                    f"{fmt(t_plan):>9} {fmt(t_cost):>9} "
+                    f"{fmt(t_plan):>9} {fmt(t_records):>9} {fmt(t_cost):>9} "
                     f"{fmt(t_naive) if t_naive else 'skipped':>11} {fmt(t_rf):>9} "
                     f"{fmt(t_naive / t_plan) if t_naive else '-':>10} "
                     f"{fmt(t_plan / t_rf) if t_rf else '-':>8} {mem:>8.1f}"
@@ -276,6 +281,7 @@ def main() -> None:
                 print(line, flush=True)
     print("naive is skipped above n = 1000 (it would take minutes); rapidfuzz times two editops")
     print("calls (goal and reversed goal) with plain equality and unit costs.")
+    print(f"host     : sum(range(1000)) takes {host_speed_us():.1f} us at the end")
 
 
 if __name__ == "__main__":

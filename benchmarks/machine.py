@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 import platform
+import statistics
 import sys
+import time
 
 import numpy as np
 
@@ -27,3 +29,13 @@ def describe() -> str:
             f"python   : {sys.version.split()[0]}   numpy {np.__version__}",
         ]
     )
+
+
+def host_speed_us() -> float:
+    """Median time of ``sum(range(1000))`` [us]: how fast this (shared) host runs right now."""
+    times = []
+    for _ in range(200):
+        t = time.perf_counter()
+        sum(range(1000))
+        times.append(time.perf_counter() - t)
+    return statistics.median(times) * 1e6
