@@ -21,7 +21,7 @@ import numpy as np
 from polyroute.errors import EncodingError
 from polyroute.graph import SpatialGraph
 from polyroute.locate import CellLocator, locator_for
-from polyroute.sequences import OUTSIDE, collapse_repeats, reduce_slack_with_origin
+from polyroute.sequences import OUTSIDE, collapse_repeats
 from polyroute.tolerances import TOL, Tolerances
 
 #: Largest number of input points accepted (a cable detector delivers far fewer).
@@ -212,33 +212,45 @@ def encode(
     options = options or _DEFAULT_OPTIONS
     if not (math.isfinite(options.spacing_m) and options.spacing_m > 0):
         raise EncodingError(f"spacing_m must be a positive number, got {options.spacing_m}")
-    points = validate_points(points_m)
     locator = locator or locator_for(graph, options.method)
-    walk = _compiled_walk(points, graph, locator, options) if options.fast_path else None
+    # An array that needs no conversion skips validate_points here: the compiled walk sees a
+    # NaN or infinite coordinate as a non-finite length and hands the cable to the step path,
+    # whose validate_points reports it.
+    points = points_m if _plain_points(points_m) else validate_points(points_m)
+    walk = _compiled_walk(points, graph, locator, options) if options.fast_path else None  # type: ignore[arg-type]
     if walk is None:
         from polyroute import halfspace_kernels
 
+        points = validate_points(points)
         samples, arc = resample(points, options.spacing_m)
         vertices = locator.locate(samples, tol=options.tol)
         samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
         vertices = np.ascontiguousarray(vertices, dtype=np.int64)
-        starts_array = halfspace_kernels.run_starts(vertices)
+        collapsed, reduced, span_starts = halfspace_kernels.summarize_walk(
+            vertices, options.reduce_slack
+        )
     else:
-        samples, arc, vertices, starts_array = walk
-    collapsed, run_starts = tuple(vertices[starts_array].tolist()), starts_array.tolist()
-    if options.reduce_slack:
-        reduced, origin = reduce_slack_with_origin(collapsed)
-    else:
-        reduced, origin = collapsed, tuple(range(len(collapsed)))
-    starts = [run_starts[k] for k in origin] + [len(samples)]
-    spans = tuple((starts[k], starts[k + 1]) for k in range(len(reduced)))
+        samples, arc, vertices, collapsed, reduced, span_starts = walk
+    starts = span_starts.tolist()
     return Configuration(
-        vertices=tuple(reduced),
-        unreduced=tuple(collapsed),
+        vertices=tuple(reduced.tolist()),
+        unreduced=tuple(collapsed.tolist()),
         samples_m=samples,
         sample_vertices=vertices,
         arc_length_m=arc,
-        spans=spans,
+        spans=tuple(zip(starts, starts[1:])),  # noqa: B905 -- one shorter by design
+    )
+
+
+def _plain_points(points: object) -> bool:
+    """Whether ``points`` is already what :func:`validate_points` returns, finiteness aside."""
+    return (
+        type(points) is np.ndarray
+        and points.dtype == np.float64
+        and points.ndim == 2
+        and points.shape[1] == 3
+        and 2 <= points.shape[0] <= MAX_POINTS
+        and points.flags.c_contiguous
     )
 
 
@@ -263,13 +275,15 @@ def _adjacency_csr(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray]:
 
 def _compiled_walk(
     points: np.ndarray, graph: SpatialGraph, locator: CellLocator, options: EncodeOptions
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Samples, arc lengths, vertices and run starts in one compiled call, or ``None``.
+) -> tuple[np.ndarray, ...] | None:
+    """Samples, arc lengths, vertices and the walk's summary in one compiled call, or ``None``.
 
     Only for the grid locator, and only when the cable needs none of the rarer steps (a sample
     in no cell within the plane tolerance, a crossing through an edge or corner, an error): then
     :func:`polyroute.halfspace_kernels.encode_walk` gives what resampling, location and the
-    refinement rounds of :func:`_refine` give, and ``None`` sends the cable step by step.
+    refinement rounds of :func:`_refine` give, with
+    :func:`polyroute.halfspace_kernels.summarize_walk` of the vertices, and ``None`` sends the
+    cable step by step.
     """
     from polyroute.locate import GridLocator
 
@@ -298,12 +312,12 @@ def _compiled_walk(
             idx,
         )
     kernels = locator.kernels
-    samples, arc, vertices, starts, status = kernels.encode_walk(
-        np.ascontiguousarray(points), float(options.spacing_m), *args
+    *walk, status = kernels.encode_walk(
+        points, float(options.spacing_m), *args, options.reduce_slack
     )
     if status != kernels.WALK_DONE:
         return None
-    return samples, arc, vertices, starts
+    return walk
 
 
 #: Each refinement round cuts every segment whose end cells are not adjacent into this many.

@@ -55,11 +55,11 @@ _LOCATE_ONE_SIGNATURE = (
     f"{_GRID_ARGS})"
 )
 _ENCODE_SIGNATURE = (
-    f"Tuple(({_F2}, {_F1}, {_I1}, {_I1}, int64))({_F2}, float64, int64, {_F2}, {_F2}, {_F1}, "
-    f"{_F1}, "
-    f"{_F1}, {_I1}, {_GRID_ARGS}, {_I1}, {_I1})"
+    f"Tuple(({_F2}, {_F1}, {_I1}, {_I1}, {_I1}, {_I1}, int64))({_F2}, float64, int64, {_F2}, "
+    f"{_F2}, {_F1}, {_F1}, {_F1}, {_I1}, {_GRID_ARGS}, {_I1}, {_I1}, boolean)"
 )
 _RUNS_SIGNATURE = f"{_I1}({_I1})"
+_SUMMARY_SIGNATURE = f"Tuple(({_I1}, {_I1}, {_I1}))({_I1}, boolean)"
 _PAIRS_SIGNATURE = f"void({_F2}, {_I1}, {_I1}, {_F3}, {_I1}, {_I1}, {_F1})"
 _CLEARANCE_ONE_SIGNATURE = f"float64(float64, float64, float64, {_F3}, {_I1}, {_F1}, float64)"
 _ROOMY_SIGNATURE = (
@@ -344,8 +344,9 @@ def resample_polyline(
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Evenly spaced samples along a polyline, both ends kept exactly.
 
-    Returns ``(samples, arc_length, count)``; ``count`` is ``0`` for a polyline of zero length
-    and ``-count`` (nothing sampled) when more than ``max_samples`` samples would be needed.
+    Returns ``(samples, arc_length, count)``; ``count`` is ``0`` for a polyline of zero or
+    non-finite length and ``-count`` (nothing sampled) when more than ``max_samples`` samples
+    would be needed.
     """
     n = points.shape[0]
     arc = np.empty(n)
@@ -356,7 +357,7 @@ def resample_polyline(
         dz = points[i, 2] - points[i - 1, 2]
         arc[i] = arc[i - 1] + np.sqrt(dx * dx + dy * dy + dz * dz)
     length = arc[n - 1]
-    if not length > 0:
+    if not (length > 0 and length < np.inf):  # NaN or infinite coordinates make it non-finite
         return np.empty((0, 3)), np.empty(0), 0
     count = max(int(np.ceil(length / spacing_m)) + 1, 2)
     if count > max_samples:
@@ -490,6 +491,40 @@ def run_starts(vertices: np.ndarray) -> np.ndarray:
     return out
 
 
+@njit(_SUMMARY_SIGNATURE, cache=True, nogil=True)
+def summarize_walk(vertices: np.ndarray, reduce_slack: bool) -> tuple[np.ndarray, ...]:
+    """The configuration of a walk of sample vertices: ``(collapsed, reduced, span_starts)``.
+
+    ``collapsed`` is the walk with repeats merged; ``reduced`` is it with slack ``x y x -> x``
+    reduced (a copy of ``collapsed`` without ``reduce_slack``), by the stack scan of
+    :func:`polyroute.sequences.reduce_slack_with_origin`; element ``k`` of ``reduced`` covers
+    the samples ``span_starts[k] .. span_starts[k + 1] - 1`` (the last entry is the sample
+    count).
+    """
+    n = vertices.shape[0]
+    starts = run_starts(vertices)
+    runs = starts.shape[0]
+    collapsed = np.empty(runs, dtype=np.int64)
+    for k in range(runs):
+        collapsed[k] = vertices[starts[k]]
+    stack = np.empty(runs, dtype=np.int64)
+    origin = np.empty(runs, dtype=np.int64)
+    top = 0
+    for k in range(runs):
+        v = collapsed[k]
+        if reduce_slack and top >= 2 and stack[top - 2] == v:
+            top -= 1  # the excursion is dropped; v merges with the element below it
+            continue
+        stack[top] = v
+        origin[top] = k
+        top += 1
+    span_starts = np.empty(top + 1, dtype=np.int64)
+    for k in range(top):
+        span_starts[k] = starts[origin[k]]
+    span_starts[top] = n
+    return collapsed, stack[:top].copy(), span_starts
+
+
 @njit(_ENCODE_SIGNATURE, cache=True, nogil=True)
 def encode_walk(
     points_world: np.ndarray,
@@ -509,7 +544,8 @@ def encode_walk(
     counts: np.ndarray,
     adj_ptr: np.ndarray,
     adj_idx: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    reduce_slack: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """Resample, locate and refine a cable in one call: the common case of the encoder.
 
     The steps of :func:`polyroute.encoding.encode` up to the walk of cells: resample at
@@ -518,23 +554,25 @@ def encode_walk(
     samples. ``tolerances`` is ``(lift_m, below_tolerance_m, plane_m, merge_m)``, ``refine`` is
     ``(rounds, split)``.
 
-    Returns ``(samples, arc_length, vertices, run_starts, status)``, ``run_starts`` the indices
-    where a run of equal vertices begins. :data:`WALK_FALLBACK` (and nothing
+    Returns ``(samples, arc_length, vertices, collapsed, reduced, span_starts, status)``, the
+    last three those of :func:`summarize_walk`. :data:`WALK_FALLBACK` (and nothing
     else) when the cable needs what only the step-by-step encoder does: a sample in no cell
     within ``plane_m`` (inside a fixture, or in a sliver gap), below the board, a step still
-    between non-adjacent cells after the rounds, zero length or too many samples.
+    between non-adjacent cells after the rounds, zero or non-finite length (a NaN or infinite
+    coordinate), too many samples.
     """
     lift_m, below_m, plane_m, merge_m = tolerances[0], tolerances[1], tolerances[2], tolerances[3]
     rounds, split = refine[0], refine[1]
+    none = np.empty(0, dtype=np.int64)
     samples, arc, n = resample_polyline(points_world, spacing_m, max_samples)
     vertices = np.empty(max(n, 0), dtype=np.int64)
     if n <= 0:
-        return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
+        return samples, arc, vertices, none, none, none, WALK_FALLBACK
     volume = (T_board_world, T_world_board, work_lo, work_hi)
     limits = np.array([lift_m, below_m, plane_m])
     grid = (grid_lo, voxel_m, dims, table, planes, counts)
     if not _locate_rows(samples, 0, n, vertices, volume, limits, grid):
-        return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
+        return samples, arc, vertices, none, none, none, WALK_FALLBACK
     for r in range(rounds + 1):  # the last pass only checks
         n = vertices.shape[0]
         n_bad = 0
@@ -551,7 +589,8 @@ def encode_walk(
                     long_bad[k] = True
                     n_long += 1
         if n_bad == 0:
-            return samples, arc, vertices, run_starts(vertices), WALK_DONE
+            collapsed, reduced, span_starts = summarize_walk(vertices, reduce_slack)
+            return samples, arc, vertices, collapsed, reduced, span_starts, WALK_DONE
         if n_long == 0 or r == rounds:
             break
         m = n + n_long * (split - 1)
@@ -574,7 +613,7 @@ def encode_walk(
                 new_arc[w] = arc[k] + (arc[k + 1] - arc[k]) * f
                 w += 1
             if not _locate_rows(new_samples, first, w, new_vertices, volume, limits, grid):
-                return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
+                return samples, arc, vertices, none, none, none, WALK_FALLBACK
         samples, arc, vertices = new_samples, new_arc, new_vertices
     # steps between non-adjacent cells are left: the step-by-step path bridges or reports them
-    return samples, arc, vertices, np.empty(0, dtype=np.int64), WALK_FALLBACK
+    return samples, arc, vertices, none, none, none, WALK_FALLBACK

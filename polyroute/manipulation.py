@@ -365,25 +365,30 @@ def manipulation_plan(
             f"the current cable encodes as {list(current.vertices)}"
         )
     places = _Goal(graph, edit_plan, goal, cable_height_m)
-    kept = [a.i for a in edit_plan.actions if a.op == "keep"]  # increasing
+    # The plan's alignment rows, not its records: the closed loop expands one action of many.
+    rows = edit_plan.alignment.tolist()
+    kept = [i for op, i, _, _ in rows if op == 0]  # increasing
     steps: list[ManipulationStep] = []
-    i_next, j_next, expanded = 0, 0, 0
     grasp = _Graspable(current, graph) if edit_plan.cost else None
-    for index, action in enumerate(edit_plan.actions):
-        if action.op != "keep":
+    # one record per expanded action; all of them at once when every action is expanded
+    action_at = edit_plan.action if max_actions is not None else edit_plan.actions.__getitem__
+    i_next, j_next, expanded = 0, 0, 0
+    for index, (op, i, j, _) in enumerate(rows):
+        if op:
             if max_actions is not None and expanded >= max_actions:
                 break
             if max_steps is not None and len(steps) >= max_steps:
                 break
+            action = action_at(index)
             for step in _expand(index, action, i_next, j_next, current, graph, places, kept, grasp):
                 steps.append(step)
                 if max_steps is not None and len(steps) >= max_steps:
                     break
             expanded += 1
-        if action.i is not None:
-            i_next = action.i + 1
-        if action.j is not None:
-            j_next = action.j + 1
+        if i >= 0:
+            i_next = i + 1
+        if j >= 0:
+            j_next = j + 1
     return ManipulationPlan(edit_plan=edit_plan, steps=tuple(steps), current=current)
 
 

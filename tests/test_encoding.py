@@ -282,3 +282,32 @@ def test_a_wider_perception_tolerance_resolves_samples_inside_a_fixture(nist, me
     deeper = np.array([[-0.15, -0.05, R], [-0.13, 0.0, R]])  # 3 mm inside (above its bottom)
     with pytest.raises(EncodingError, match="post_4"):
         encode(deeper, nist.graph, options=EncodeOptions(tol=tol, method=method))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("where", [0, 3, 9])
+def test_non_finite_arrays_taking_the_compiled_walk_are_refused(nist, bad, where):
+    # a float64 (N, 3) array skips the up-front validation; the walk's length check catches it
+    points = np.column_stack([np.linspace(-0.1, 0.1, 10), np.zeros(10), np.full(10, R)])
+    points[where, where % 3] = bad
+    with pytest.raises(EncodingError, match=rf"point {where} is not finite"):
+        encode(points, nist.graph)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(st.lists(st.integers(-1, 4), min_size=1, max_size=60), st.booleans())
+def test_walk_summary_matches_the_sequence_functions(walk, reduce):
+    from polyroute import halfspace_kernels
+    from polyroute.sequences import collapse_repeats, reduce_slack_with_origin
+
+    vertices = np.array(walk, dtype=np.int64)
+    collapsed, reduced, span_starts = halfspace_kernels.summarize_walk(vertices, reduce)
+    expected_collapsed = collapse_repeats(walk)
+    assert tuple(collapsed.tolist()) == expected_collapsed
+    run_starts = [k for k in range(len(walk)) if k == 0 or walk[k] != walk[k - 1]]
+    if reduce:
+        expected, origin = reduce_slack_with_origin(expected_collapsed)
+    else:
+        expected, origin = expected_collapsed, tuple(range(len(expected_collapsed)))
+    assert tuple(reduced.tolist()) == expected
+    assert span_starts.tolist() == [run_starts[k] for k in origin] + [len(walk)]
