@@ -62,9 +62,28 @@ class Configuration:
         """Cable length [m]."""
         return float(self.arc_length_m[-1]) if len(self.arc_length_m) else 0.0
 
+    @property
+    def tangents(self) -> np.ndarray:
+        """(N, 3) unit tangent of the cable at each sample (computed once, read-only)."""
+        tangents = self.derived.get("tangents")
+        if tangents is None:
+            tangents = self.derived["tangents"] = unit_tangents(self.samples_m)
+        return tangents  # type: ignore[return-value]
+
     def tangent_at(self, sample: int) -> np.ndarray:
-        """Unit tangent of the cable at sample index ``sample``."""
+        """Unit tangent of the cable at sample index ``sample`` (read-only)."""
+        if 0 <= sample < len(self.samples_m):
+            return self.tangents[sample]
         return unit_tangent(self.samples_m, sample)
+
+
+def unit_tangents(samples_m: np.ndarray) -> np.ndarray:
+    """:func:`unit_tangent` at every sample of an (N, 3) polyline, as a read-only (N, 3) array."""
+    from polyroute import halfspace_kernels
+
+    tangents = halfspace_kernels.unit_tangents(np.ascontiguousarray(samples_m, dtype=float))
+    tangents.flags.writeable = False
+    return tangents
 
 
 def unit_tangent(samples_m: np.ndarray, sample: int) -> np.ndarray:

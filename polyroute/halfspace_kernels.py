@@ -59,6 +59,7 @@ _ENCODE_SIGNATURE = (
     f"{_F2}, {_F1}, {_F1}, {_F1}, {_I1}, {_GRID_ARGS}, {_I1}, {_I1}, boolean)"
 )
 _RUNS_SIGNATURE = f"{_I1}({_I1})"
+_TANGENTS_SIGNATURE = f"{_F2}({_F2})"
 _SUMMARY_SIGNATURE = f"Tuple(({_I1}, {_I1}, {_I1}))({_I1}, boolean)"
 _PAIRS_SIGNATURE = f"void({_F2}, {_I1}, {_I1}, {_F3}, {_I1}, {_I1}, {_F1})"
 _CLEARANCE_ONE_SIGNATURE = f"float64(float64, float64, float64, {_F3}, {_I1}, {_F1}, float64)"
@@ -488,6 +489,24 @@ def run_starts(vertices: np.ndarray) -> np.ndarray:
         if vertices[k] != vertices[k - 1]:
             out[w] = k
             w += 1
+    return out
+
+
+@njit(_TANGENTS_SIGNATURE, cache=True, nogil=True)
+def unit_tangents(samples_m: np.ndarray) -> np.ndarray:
+    """:func:`polyroute.encoding.unit_tangent` at every sample of an (N, 3) polyline, (N, 3)."""
+    n = samples_m.shape[0]
+    out = np.empty((n, 3))
+    for k in range(n):
+        a, b = max(k - 1, 0), min(k + 1, n - 1)
+        dx = samples_m[b, 0] - samples_m[a, 0]
+        dy = samples_m[b, 1] - samples_m[a, 1]
+        dz = samples_m[b, 2] - samples_m[a, 2]
+        norm = np.sqrt(dx * dx + dy * dy + dz * dz)
+        if norm > 0:
+            out[k, 0], out[k, 1], out[k, 2] = dx / norm, dy / norm, dz / norm
+        else:
+            out[k, 0], out[k, 1], out[k, 2] = 1.0, 0.0, 0.0
     return out
 
 

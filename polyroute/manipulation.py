@@ -23,7 +23,7 @@ from typing import Literal
 import numpy as np
 
 from polyroute.cables import portal_point
-from polyroute.encoding import Configuration, EncodeOptions, encode, unit_tangent
+from polyroute.encoding import Configuration, EncodeOptions, encode, unit_tangents
 from polyroute.errors import ManipulationError
 from polyroute.graph import SpatialGraph
 from polyroute.routing import EditAction, EditPlan, plan_route
@@ -122,6 +122,7 @@ class _Goal:
         self.graph, self.plan, self.height_m = graph, plan, height_m
         self.config = goal
         self._room: _RoomySearch | None = None
+        self._tangents: np.ndarray | None = None
         if goal is None:
             return
         # a closed loop keeps its goal: its orientation and the clearances found on it are
@@ -136,11 +137,12 @@ class _Goal:
             else:
                 spans, samples = list(goal.spans), goal.samples_m
             vertices = goal.sample_vertices[::-1] if plan.reversed else goal.sample_vertices
-            cache[key] = (graph, spans, samples, _RoomySearch(graph, samples, vertices, None))
-        _, self.spans, self.samples, self._room = cache[key]
+            room = _RoomySearch(graph, samples, vertices, None)
+            cache[key] = (graph, spans, samples, room, unit_tangents(samples))
+        _, self.spans, self.samples, self._room, self._tangents = cache[key]
 
     def _tangent(self, sample: int) -> np.ndarray:
-        return unit_tangent(self.samples, sample)
+        return self._tangents[sample]
 
     @property
     def _clearance(self) -> np.ndarray:

@@ -311,3 +311,24 @@ def test_walk_summary_matches_the_sequence_functions(walk, reduce):
         expected, origin = expected_collapsed, tuple(range(len(expected_collapsed)))
     assert tuple(reduced.tolist()) == expected
     assert span_starts.tolist() == [run_starts[k] for k in origin] + [len(walk)]
+
+
+@settings(max_examples=100, deadline=None, derandomize=True, database=None)
+@given(st.lists(st.tuples(*[st.floats(-1, 1)] * 3), min_size=1, max_size=30))
+def test_cached_tangents_equal_the_tangent_function(points):
+    from polyroute.encoding import unit_tangent, unit_tangents
+
+    samples = np.array(points, dtype=float).reshape(-1, 3)
+    samples = np.vstack([samples, samples[-1:]])  # coincident samples: the degenerate case too
+    tangents = unit_tangents(samples)
+    for k in range(len(samples)):
+        assert np.array_equal(tangents[k], unit_tangent(samples, k))
+    with pytest.raises(ValueError):
+        tangents[0, 0] = 2.0
+
+
+def test_configuration_tangents_are_computed_once(nist):
+    config = encode(np.array([[-0.05, -0.18, R], [0.05, -0.18, R], [0.08, -0.1, R]]), nist.graph)
+    assert config.tangent_at(3) is not config.tangent_at(3)  # views of one cached array
+    assert config.tangent_at(3).base is config.tangents
+    assert np.allclose(np.linalg.norm(config.tangents, axis=1), 1.0)
