@@ -319,7 +319,15 @@ def _compiled_walk(
             locator.T_world_board,
             locator.work_lo,
             locator.work_hi,
-            np.array([locator.lift_m, tol.penetration_m, tol.plane_m, tol.merge_m]),
+            np.array(
+                [
+                    locator.lift_m,
+                    tol.penetration_m,
+                    tol.plane_m,
+                    tol.merge_m,
+                    _lipschitz(locator.planes),
+                ]
+            ),
             np.array([_refine_rounds(options), REFINE_SPLIT], dtype=np.int64),
             locator.grid_lo,
             locator.voxel_m,
@@ -327,6 +335,7 @@ def _compiled_walk(
             locator.table,
             locator.planes,
             locator.plane_counts,
+            _flat_planes(locator),
             ptr,
             idx,
         )
@@ -337,6 +346,25 @@ def _compiled_walk(
     if status != kernels.WALK_DONE:
         return None
     return walk
+
+
+def _lipschitz(planes: np.ndarray) -> float:
+    """How fast a half-space value can change per metre moved: the longest normal, a hair over.
+
+    Normals are unit up to rounding; the margin keeps the compiled walk's skipped plane tests
+    (:func:`polyroute.halfspace_kernels._locate_rows`) on the safe side of the plane tolerance.
+    """
+    return float(np.linalg.norm(planes[:, :, :3], axis=2).max(initial=1.0)) * (1 + 1e-9)
+
+
+def _flat_planes(locator: CellLocator) -> np.ndarray:
+    """(C, Hmax) mask of the cell planes parallel to the board (padding rows included)."""
+    from polyroute import halfspace_kernels
+
+    R_board_world = locator.T_board_world[:3, :3]
+    normals_board = locator.planes[:, :, :3] @ R_board_world.T
+    along_board = np.linalg.norm(normals_board[:, :, :2], axis=2)
+    return np.ascontiguousarray(along_board <= halfspace_kernels.FLAT_SLOPE)
 
 
 #: Each refinement round cuts every segment whose end cells are not adjacent into this many.

@@ -35,6 +35,9 @@ _F3 = "float64[:, :, ::1]"
 _F1 = "float64[::1]"
 _I1 = "int64[::1]"
 _VALUE_SIGNATURE = f"float64({_F3}, {_I1}, int64, float64, float64, float64, float64)"
+_SPLIT_SIGNATURE = (
+    f"UniTuple(float64, 2)({_F3}, {_I1}, boolean[:, ::1], int64, float64, float64, float64)"
+)
 _TO_VOLUME_SIGNATURE = (
     f"Tuple((int64, float64, float64, float64))(float64, float64, float64, {_F2}, {_F2}, "
     f"{_F1}, {_F1}, float64, float64)"
@@ -44,6 +47,7 @@ _GRID_BEST_SIGNATURE = (
     f"Tuple((int64, float64))(float64, float64, float64, {_F1}, {_F1}, {_I1}, int32[:, ::1], "
     f"{_F3}, {_I1})"
 )
+_VOXEL_SIGNATURE = f"int64(float64, float64, float64, {_F1}, {_F1}, {_I1})"
 _GRID_SIGNATURE = (
     f"void({_F2}, int8[::1], {_F1}, {_F1}, {_I1}, int32[:, ::1], {_F3}, {_I1}, {_I1}, {_F1})"
 )
@@ -56,7 +60,7 @@ _LOCATE_ONE_SIGNATURE = (
 )
 _ENCODE_SIGNATURE = (
     f"Tuple(({_F2}, {_F1}, {_I1}, {_I1}, {_I1}, {_I1}, int64))({_F2}, float64, int64, {_F2}, "
-    f"{_F2}, {_F1}, {_F1}, {_F1}, {_I1}, {_GRID_ARGS}, {_I1}, {_I1}, boolean)"
+    f"{_F2}, {_F1}, {_F1}, {_F1}, {_I1}, {_GRID_ARGS}, boolean[:, ::1], {_I1}, {_I1}, boolean)"
 )
 _RUNS_SIGNATURE = f"{_I1}({_I1})"
 _TANGENTS_SIGNATURE = f"{_F2}({_F2})"
@@ -84,6 +88,27 @@ def halfspace_value(
             if value > stop:
                 return value
     return value
+
+
+@njit(_SPLIT_SIGNATURE, cache=True, nogil=True, inline="always")
+def halfspace_value_split(
+    planes: np.ndarray, counts: np.ndarray, flat: np.ndarray, k: int, x: float, y: float, z: float
+) -> tuple[float, float]:
+    """:func:`halfspace_value` of polytope ``k`` over its side planes and its flat planes apart.
+
+    ``flat[k, h]`` marks the planes parallel to the board (their value does not change when a
+    point slides along the board); the half-space value is the larger of the two.
+    """
+    side = -np.inf
+    level = -np.inf
+    for h in range(counts[k]):
+        v = planes[k, h, 0] * x + planes[k, h, 1] * y + planes[k, h, 2] * z + planes[k, h, 3]
+        if flat[k, h]:
+            if v > level:
+                level = v
+        elif v > side:
+            side = v
+    return side, level
 
 
 @njit(_TO_VOLUME_SIGNATURE, cache=True, nogil=True, inline="always")
@@ -159,6 +184,17 @@ def prepare_points(
     return first_below
 
 
+@njit(_VOXEL_SIGNATURE, cache=True, nogil=True, inline="always")
+def voxel_index(
+    x: float, y: float, z: float, grid_lo: np.ndarray, voxel_m: np.ndarray, dims: np.ndarray
+) -> int:
+    """Flat index of the grid voxel holding ``(x, y, z)`` (clamped into the grid)."""
+    ix = min(max(int(np.floor((x - grid_lo[0]) / voxel_m[0])), 0), dims[0] - 1)
+    iy = min(max(int(np.floor((y - grid_lo[1]) / voxel_m[1])), 0), dims[1] - 1)
+    iz = min(max(int(np.floor((z - grid_lo[2]) / voxel_m[2])), 0), dims[2] - 1)
+    return (ix * dims[1] + iy) * dims[2] + iz
+
+
 @njit(_GRID_BEST_SIGNATURE, cache=True, nogil=True, inline="always")
 def grid_best(
     x: float,
@@ -176,10 +212,7 @@ def grid_best(
     ``table[voxel]`` lists the voxel's candidate cells in increasing order (``-1`` padded); a
     tie goes to the smaller cell index. ``(-1, inf)`` when the voxel has no candidate.
     """
-    ix = min(max(int(np.floor((x - grid_lo[0]) / voxel_m[0])), 0), dims[0] - 1)
-    iy = min(max(int(np.floor((y - grid_lo[1]) / voxel_m[1])), 0), dims[1] - 1)
-    iz = min(max(int(np.floor((z - grid_lo[2]) / voxel_m[2])), 0), dims[2] - 1)
-    flat = (ix * dims[1] + iy) * dims[2] + iz
+    flat = voxel_index(x, y, z, grid_lo, voxel_m, dims)
     best = -1
     best_value = np.inf
     for t in range(table.shape[1]):
@@ -335,6 +368,10 @@ def nearest_roomy(
     return best, False
 
 
+#: Largest length of a flat plane's normal component along the board (see
+#: :func:`_locate_rows`); ``polyroute.encoding`` marks the planes within it.
+FLAT_SLOPE = 1e-6
+
 #: :func:`encode_walk` statuses: done, or hand the cable to the step-by-step encoder.
 WALK_DONE, WALK_FALLBACK = 0, 1
 
@@ -444,32 +481,59 @@ def _locate_rows(
     Compiled with its caller (its tuple arguments have no short signature to write).
 
     ``volume`` is ``(T_board_world, T_world_board, work_lo, work_hi)``, ``limits``
-    ``(lift_m, below_m, plane_m)``, ``grid`` ``(grid_lo, voxel_m, dims, table, planes, counts)``.
+    ``(lift_m, below_m, plane_m, lipschitz)``, ``grid``
+    ``(grid_lo, voxel_m, dims, table, planes, counts, flat)``.
+
+    Consecutive samples mostly lie in the same cell, alone in their voxels, and slide along
+    the board. A side plane's value changes by at most ``lipschitz`` (the largest normal length,
+    1 up to rounding) times the distance moved, a flat plane's (``flat``, parallel to the board)
+    by at most that times the height change plus :data:`FLAT_SLOPE` times the distance. So a
+    point whose voxel has that one candidate and that is near enough to the last point where
+    the cell's values were computed is in the cell without a plane test: the result
+    :func:`_locate_one` gives.
     """
     T_bw, T_wb, lo, hi = volume
-    grid_lo, voxel_m, dims, table, planes, counts = grid
+    lift_m, below_m, plane_m, lipschitz = limits[0], limits[1], limits[2], limits[3]
+    grid_lo, voxel_m, dims, table, planes, counts, flat = grid
+    ref_cell = -1
+    side_reach = 0.0  # distance within which ref_cell's side planes stay below plane_m
+    level_room = 0.0  # how much its flat planes may rise before plane_m
+    rx, ry, rz = 0.0, 0.0, 0.0
     for p in range(start, stop):
-        v = _locate_one(
-            points[p, 0],
-            points[p, 1],
-            points[p, 2],
-            T_bw,
-            T_wb,
-            lo,
-            hi,
-            limits[0],
-            limits[1],
-            limits[2],
-            grid_lo,
-            voxel_m,
-            dims,
-            table,
-            planes,
-            counts,
+        code, x, y, z = to_volume(
+            points[p, 0], points[p, 1], points[p, 2], T_bw, T_wb, lo, hi, lift_m, below_m
         )
-        if v < -1:
+        if code == BESIDE:
+            out[p] = -1
+            continue
+        if code == BELOW:
             return False
-        out[p] = v
+        flat_index = voxel_index(x, y, z, grid_lo, voxel_m, dims)
+        only = table[flat_index, 0]
+        if only >= 0 and (table.shape[1] == 1 or table[flat_index, 1] < 0):
+            if only == ref_cell and side_reach > 0:
+                dx, dy, dz = x - rx, y - ry, z - rz
+                rise = abs(T_bw[2, 0] * dx + T_bw[2, 1] * dy + T_bw[2, 2] * dz)
+                if (
+                    dx * dx + dy * dy + dz * dz < side_reach * side_reach
+                    and lipschitz * rise + FLAT_SLOPE * side_reach < level_room
+                ):
+                    out[p] = only
+                    continue
+            side, level = halfspace_value_split(planes, counts, flat, only, x, y, z)
+            if not max(side, level) <= plane_m:
+                return False
+            # a hair short of the exact bounds: a skipped value stays below plane_m after
+            # rounding too
+            ref_cell, rx, ry, rz = only, x, y, z
+            side_reach = (plane_m - side) / lipschitz - 1e-12
+            level_room = plane_m - level - 1e-12
+            out[p] = only
+            continue
+        best, value = grid_best(x, y, z, grid_lo, voxel_m, dims, table, planes, counts)
+        if best < 0 or not value <= plane_m:
+            return False
+        out[p] = best
     return True
 
 
@@ -561,6 +625,7 @@ def encode_walk(
     table: np.ndarray,
     planes: np.ndarray,
     counts: np.ndarray,
+    flat: np.ndarray,
     adj_ptr: np.ndarray,
     adj_idx: np.ndarray,
     reduce_slack: bool,
@@ -570,7 +635,8 @@ def encode_walk(
     The steps of :func:`polyroute.encoding.encode` up to the walk of cells: resample at
     ``spacing_m``; locate every sample in the grid; then, in rounds, cut every step between
     non-adjacent cells that is at least ``merge_m`` long into ``split`` parts and locate the new
-    samples. ``tolerances`` is ``(lift_m, below_tolerance_m, plane_m, merge_m)``, ``refine`` is
+    samples. ``tolerances`` is ``(lift_m, below_tolerance_m, plane_m, merge_m, lipschitz)`` (the
+    largest normal length of ``planes``, see :func:`_locate_rows`), ``refine`` is
     ``(rounds, split)``.
 
     Returns ``(samples, arc_length, vertices, collapsed, reduced, span_starts, status)``, the
@@ -581,6 +647,7 @@ def encode_walk(
     coordinate), too many samples.
     """
     lift_m, below_m, plane_m, merge_m = tolerances[0], tolerances[1], tolerances[2], tolerances[3]
+    lipschitz = tolerances[4]
     rounds, split = refine[0], refine[1]
     none = np.empty(0, dtype=np.int64)
     samples, arc, n = resample_polyline(points_world, spacing_m, max_samples)
@@ -588,8 +655,8 @@ def encode_walk(
     if n <= 0:
         return samples, arc, vertices, none, none, none, WALK_FALLBACK
     volume = (T_board_world, T_world_board, work_lo, work_hi)
-    limits = np.array([lift_m, below_m, plane_m])
-    grid = (grid_lo, voxel_m, dims, table, planes, counts)
+    limits = np.array([lift_m, below_m, plane_m, lipschitz])
+    grid = (grid_lo, voxel_m, dims, table, planes, counts, flat)
     if not _locate_rows(samples, 0, n, vertices, volume, limits, grid):
         return samples, arc, vertices, none, none, none, WALK_FALLBACK
     for r in range(rounds + 1):  # the last pass only checks

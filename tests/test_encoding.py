@@ -332,3 +332,127 @@ def test_configuration_tangents_are_computed_once(nist):
     assert config.tangent_at(3) is not config.tangent_at(3)  # views of one cached array
     assert config.tangent_at(3).base is config.tangents
     assert np.allclose(np.linalg.norm(config.tangents, axis=1), 1.0)
+
+
+def _same_as_step_by_step(points, g) -> None:
+    try:
+        reference = encode(points, g, options=STEP_BY_STEP)
+    except EncodingError as exc:
+        with pytest.raises(EncodingError) as fast:
+            encode(points, g)
+        assert str(fast.value) == str(exc)
+        return
+    _same_encoding(encode(points, g), reference)
+
+
+@pytest.mark.parametrize("name", ["nist_board", "two_level"])
+@settings(
+    max_examples=80,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
+@given(
+    seed=st.integers(0, 10_000),
+    wall=st.sampled_from(["cell", "fixture"]),
+    slope=st.sampled_from([0.0, 1e-7, 1e-5, 1e-3, 0.05]),
+    offset_m=st.sampled_from([-3e-3, -1.5e-3, -1e-6, -1e-7, 0.0, 1e-7, 1e-6, 1e-5, 1e-3]),
+    rise_mm=st.floats(0, 2),
+)
+def test_plane_tests_skipped_by_the_walk_keep_its_result(
+    corpus, name, seed, wall, slope, offset_m, rise_mm
+):
+    # The compiled walk skips the plane tests of samples near the last one tested in the same
+    # cell. Cables that graze a cell's or a fixture's side wall, at offsets around the plane
+    # tolerance and the perception tolerance (inside the fixture for negative offsets), with
+    # tiny approach slopes, rising and falling, probe those bounds: the result must be the
+    # step-by-step encoder's, sample by sample, errors included.
+    g = corpus[name].graph
+    rng = np.random.default_rng(seed)
+    up = np.asarray(g.T_world_board, dtype=float)[:3, 2]
+    solids = g.cells if wall == "cell" else [piece for _, piece in g.fixture_pieces]
+    solid = solids[rng.integers(len(solids))]
+    side = [e for e in solid.equations if abs(e[:3] @ up) < 0.9]
+    if not side:
+        return
+    a, b, c, d = side[rng.integers(len(side))]
+    normal = np.array([a, b, c])
+    centre = solid.vertices_m.mean(axis=0)
+    on_wall = centre - (normal @ centre + d) * normal + offset_m * normal
+    if wall == "fixture":
+        on_wall = on_wall - (on_wall @ up) * up + R * up  # at cable height on the board
+    along = np.cross(normal, up)
+    along /= np.linalg.norm(along)
+    t = np.linspace(-0.03, 0.03, 40)[:, None]
+    line = on_wall + t * along + (t * slope) * normal
+    line += up * (rise_mm / 1000) * np.sin(np.linspace(0, 3 * np.pi, 40))[:, None]
+    _same_as_step_by_step(np.ascontiguousarray(line), g)
+
+
+# One cell (a box cut by a slanted wall) alone in a one-voxel grid: every point has the single
+# candidate, so the walk's skipped plane tests are probed wherever a path leaves the cell.
+_BOX_PLANES = np.array(
+    [
+        [
+            [1, 0, 0, -0.5],
+            [-1, 0, 0, -0.5],
+            [0, 1, 0, -0.5],
+            [0, -1, 0, -0.5],
+            [0, 0, -1, 0.0],  # the board (flat)
+            [0, 0, 1, -0.8],  # the top (flat)
+            [0.6, 0.8, 0, -0.45],  # a slanted side wall
+        ]
+    ],
+    dtype=float,
+)
+
+
+def _box_arguments(plane_m: float):
+    from polyroute import halfspace_kernels as hk
+
+    eye = np.eye(4)
+    volume = (eye, eye.copy(), np.array([-1.0, -1.0, 0.0]), np.array([1.0, 1.0, 1.0]))
+    limits = np.array([1e-4, 2e-3, plane_m, 1.0 + 1e-9])
+    flat = np.linalg.norm(_BOX_PLANES[:, :, :2], axis=2) <= hk.FLAT_SLOPE
+    counts = np.array([7], dtype=np.int64)
+    table = np.zeros((1, 1), dtype=np.int32)
+    grid_lo, voxel_m, dims = (
+        np.array([-1.0, -1.0, 0.0]),
+        np.array([2.0, 2.0, 1.0]),
+        np.ones(3, np.int64),
+    )
+    grid = (grid_lo, voxel_m, dims, table, _BOX_PLANES, counts, flat)
+    return volume, limits, grid
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(
+    start=st.tuples(st.floats(-0.4, 0.3), st.floats(-0.4, 0.3), st.floats(0.0, 0.7)),
+    heading=st.floats(0, 2 * np.pi),
+    climb=st.floats(-4, 4),
+    step_m=st.sampled_from([1e-7, 1e-6, 1e-4, 2e-3, 0.02]),
+    plane_m=st.sampled_from([0.0, 1e-6, 1e-3]),
+    wobble=st.floats(0, 1),
+)
+def test_locating_a_path_skips_only_plane_tests_whose_answer_is_known(
+    start, heading, climb, step_m, plane_m, wobble
+):
+    from polyroute import halfspace_kernels as hk
+
+    rng = np.random.default_rng(int(heading * 1e6))
+    direction = np.array([np.cos(heading), np.sin(heading), climb])
+    steps = direction * step_m + rng.normal(0, wobble * step_m, (400, 3))
+    path = np.ascontiguousarray(np.array(start) + np.cumsum(steps, axis=0))
+    volume, limits, grid = _box_arguments(plane_m)
+    expected = []
+    for x, y, z in path:
+        v = hk._locate_one(x, y, z, *volume, limits[0], limits[1], limits[2], *grid[:6])
+        expected.append(v)
+        if v == -2:
+            break
+    out = np.full(len(path), -9, dtype=np.int64)
+    located = hk._locate_rows(path, 0, len(path), out, volume, limits, grid)
+    assert located == (expected[-1] != -2)
+    done = len(expected) if located else len(expected) - 1
+    assert out[:done].tolist() == expected[:done]
+    assert (out[done:] == -9).all()  # it stopped at the first point in no cell, as it must
