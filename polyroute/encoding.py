@@ -20,7 +20,7 @@ import numpy as np
 
 from polyroute.errors import EncodingError
 from polyroute.graph import SpatialGraph
-from polyroute.locate import CellLocator, locator_for
+from polyroute.locate import CellLocator, GridLocator, locator_for
 from polyroute.sequences import OUTSIDE, collapse_repeats
 from polyroute.tolerances import TOL, Tolerances
 
@@ -261,15 +261,20 @@ def encode(
     )
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _plain_points(points: object) -> bool:
-    """Whether ``points`` is already what :func:`validate_points` returns, finiteness aside."""
+    """Whether ``points`` is already what :func:`validate_points` returns, finiteness aside.
+
+    A C-contiguous (N, 3) float64 array (its strides are ``(24, 8)``), N within the limits.
+    """
     return (
         type(points) is np.ndarray
-        and points.dtype == np.float64
+        and points.dtype is _FLOAT64
+        and points.strides == (24, 8)
         and points.ndim == 2
-        and points.shape[1] == 3
         and 2 <= points.shape[0] <= MAX_POINTS
-        and points.flags.c_contiguous
     )
 
 
@@ -304,10 +309,27 @@ def _compiled_walk(
     :func:`polyroute.halfspace_kernels.summarize_walk` of the vertices, and ``None`` sends the
     cable step by step.
     """
-    from polyroute.locate import GridLocator
-
     if not isinstance(locator, GridLocator) or locator.graph is not graph:
         return None
+    # the arguments for these options: the last options' by identity (no hashing of the
+    # tolerances in a loop), else by value
+    last = locator.derived.get("walk, last options")
+    if last is not None and last[0] is options:
+        args = last[1]
+    else:
+        args = _walk_arguments(graph, locator, options)
+        locator.derived["walk, last options"] = (options, args)
+    kernels = locator.kernels
+    *walk, status = kernels.encode_walk(
+        points, float(options.spacing_m), *args, options.reduce_slack
+    )
+    if status != kernels.WALK_DONE:
+        return None
+    return walk
+
+
+def _walk_arguments(graph: SpatialGraph, locator: CellLocator, options: EncodeOptions) -> tuple:
+    """The constant arguments of :func:`polyroute.halfspace_kernels.encode_walk` (cached)."""
     key = ("walk", options.tol, options.max_refine_depth)
     args = locator.derived.get(key)
     if args is None:
@@ -339,13 +361,7 @@ def _compiled_walk(
             ptr,
             idx,
         )
-    kernels = locator.kernels
-    *walk, status = kernels.encode_walk(
-        points, float(options.spacing_m), *args, options.reduce_slack
-    )
-    if status != kernels.WALK_DONE:
-        return None
-    return walk
+    return args  # type: ignore[return-value]
 
 
 def _lipschitz(planes: np.ndarray) -> float:

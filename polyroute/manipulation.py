@@ -195,11 +195,11 @@ class _Goal:
 def _cable_point(config: Configuration, sample: int) -> CablePoint:
     sample = int(min(max(sample, 0), len(config.samples_m) - 1))
     return CablePoint(
-        position_m=config.samples_m[sample],
-        arc_length_m=float(config.arc_length_m[sample]),
-        tangent=config.tangent_at(sample),
-        sample=sample,
-        vertex=int(config.sample_vertices[sample]),
+        config.samples_m[sample],
+        float(config.arc_length_m[sample]),
+        config.tangents[sample],
+        sample,
+        int(config.sample_vertices[sample]),
     )
 
 
@@ -258,7 +258,8 @@ class _RoomySearch:
         self.vertex_ok = (
             np.ones(len(graph.cells) + 1, dtype=bool) if vertex_ok is None else vertex_ok
         )
-        self.known = np.full(len(self.samples_m), np.nan)
+        self.known = np.empty(len(self.samples_m))
+        self.known.fill(np.nan)
         self._kernel = halfspace_kernels.nearest_roomy
 
     def nearest(self, lo: int, hi: int, target: int, enough_m: float) -> tuple[int, bool]:
@@ -454,14 +455,16 @@ def _expand(
     # free the nearer end: at the head if the tunnel element sits in the first half
     i_ref = action.i if action.i is not None else min(i_next, n - 1)
     head = i_ref <= (n - 1) - i_ref
-    order = list(range(k_total)) if head else [n - 1 - t for t in range(k_total)]
-    order = [min(max(o, 0), n - 1) for o in order]
+    # the elements freed, nearest the end first (clamped: a tunnel step may count more steps
+    # than the cable has elements on that side)
+    order = range(k_total) if head else range(n - 1, n - 1 - k_total, -1)
+    last = min(max(order[-1], 0), n - 1)
     tunnel_vertex = (
         action.vertex_from
         if action.vertex_from is not None and graph.is_tunnel(action.vertex_from)
         else action.vertex_to
     )
-    end_sample = current.spans[order[-1]][0] if head else current.spans[order[-1]][1] - 1
+    end_sample = current.spans[last][0] if head else current.spans[last][1] - 1
     staging_vertex = _staging_vertex(
         graph,
         current.vertices[min(max(i_ref - 1 if head else i_ref + 1, 0), n - 1)],
@@ -474,16 +477,9 @@ def _expand(
         staging_vertex,
         "cell",
     )
-    # the freed end lies at the staging point: the tunnel move and the restores pick it there
-    gathered = CablePoint(
-        position_m=staging.position_m,
-        arc_length_m=float(current.arc_length_m[end_sample]),
-        tangent=current.tangent_at(end_sample),
-        sample=int(end_sample),
-        vertex=staging.vertex,
-    )
     # a generator: a caller that needs only the first steps does not pay for the rest
-    for t, element in enumerate(order):
+    for t, unclamped in enumerate(order):
+        element = min(max(unclamped, 0), n - 1)
         sample = grasp.best_in_span(current.spans[element], enough_m=GRIPPER_ROOM_M)
         yield step(
             t,
@@ -492,8 +488,17 @@ def _expand(
             staging,
             f"free the cable end: lift element {element} out, lay it by the tunnel",
         )
+    # the freed end lies at the staging point: the tunnel move and the restores pick it there
+    gathered = CablePoint(
+        position_m=staging.position_m,
+        arc_length_m=float(current.arc_length_m[end_sample]),
+        tangent=current.tangent_at(end_sample),
+        sample=int(end_sample),
+        vertex=staging.vertex,
+    )
     yield step(k_total, "tunnel_move", gathered, move_place(), f"tunnel move: {what}")
-    for t, element in enumerate(reversed(order)):
+    for t, unclamped in enumerate(reversed(order)):
+        element = min(max(unclamped, 0), n - 1)
         sample = grasp.best_in_span(current.spans[element], enough_m=GRIPPER_ROOM_M)
         back = PlacePoint(
             current.samples_m[sample],
