@@ -245,15 +245,14 @@ def encode(
         vertices = locator.locate(samples, tol=options.tol)
         samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
         vertices = np.ascontiguousarray(vertices, dtype=np.int64)
-        collapsed, reduced, span_starts = halfspace_kernels.summarize_walk(
-            vertices, options.reduce_slack
-        )
+        summary = halfspace_kernels.summarize_walk(vertices, options.reduce_slack)
     else:
-        samples, arc, vertices, collapsed, reduced, span_starts = walk
-    starts = span_starts.tolist()
+        samples, arc, vertices, summary = walk
+    n_collapsed, n_reduced, *packed = summary.tolist()
+    starts = packed[n_collapsed + n_reduced :]
     return Configuration(
-        vertices=tuple(reduced.tolist()),
-        unreduced=tuple(collapsed.tolist()),
+        vertices=tuple(packed[n_collapsed : n_collapsed + n_reduced]),
+        unreduced=tuple(packed[:n_collapsed]),
         samples_m=samples,
         sample_vertices=vertices,
         arc_length_m=arc,

@@ -59,12 +59,12 @@ _LOCATE_ONE_SIGNATURE = (
     f"{_GRID_ARGS})"
 )
 _ENCODE_SIGNATURE = (
-    f"Tuple(({_F2}, {_F1}, {_I1}, {_I1}, {_I1}, {_I1}, int64))({_F2}, float64, int64, {_F2}, "
+    f"Tuple(({_F2}, {_F1}, {_I1}, {_I1}, int64))({_F2}, float64, int64, {_F2}, "
     f"{_F2}, {_F1}, {_F1}, {_F1}, {_I1}, {_GRID_ARGS}, boolean[:, ::1], {_I1}, {_I1}, boolean)"
 )
 _RUNS_SIGNATURE = f"{_I1}({_I1})"
 _TANGENTS_SIGNATURE = f"{_F2}({_F2})"
-_SUMMARY_SIGNATURE = f"Tuple(({_I1}, {_I1}, {_I1}))({_I1}, boolean)"
+_SUMMARY_SIGNATURE = f"{_I1}({_I1}, boolean)"
 _PAIRS_SIGNATURE = f"void({_F2}, {_I1}, {_I1}, {_F3}, {_I1}, {_I1}, {_F1})"
 _CLEARANCE_ONE_SIGNATURE = f"float64(float64, float64, float64, {_F3}, {_I1}, {_F1}, float64)"
 _ROOMY_SIGNATURE = (
@@ -575,14 +575,15 @@ def unit_tangents(samples_m: np.ndarray) -> np.ndarray:
 
 
 @njit(_SUMMARY_SIGNATURE, cache=True, nogil=True)
-def summarize_walk(vertices: np.ndarray, reduce_slack: bool) -> tuple[np.ndarray, ...]:
-    """The configuration of a walk of sample vertices: ``(collapsed, reduced, span_starts)``.
+def summarize_walk(vertices: np.ndarray, reduce_slack: bool) -> np.ndarray:
+    """The configuration of a walk of sample vertices, packed in one array.
 
-    ``collapsed`` is the walk with repeats merged; ``reduced`` is it with slack ``x y x -> x``
-    reduced (a copy of ``collapsed`` without ``reduce_slack``), by the stack scan of
+    ``[c, r, collapsed (c), reduced (r), span_starts (r + 1)]``: ``collapsed`` is the walk with
+    repeats merged; ``reduced`` is it with slack ``x y x -> x`` reduced (``collapsed`` again
+    without ``reduce_slack``), by the stack scan of
     :func:`polyroute.sequences.reduce_slack_with_origin`; element ``k`` of ``reduced`` covers
     the samples ``span_starts[k] .. span_starts[k + 1] - 1`` (the last entry is the sample
-    count).
+    count). One array, not three: each array returned to Python costs a few microseconds.
     """
     n = vertices.shape[0]
     starts = run_starts(vertices)
@@ -601,11 +602,15 @@ def summarize_walk(vertices: np.ndarray, reduce_slack: bool) -> tuple[np.ndarray
         stack[top] = v
         origin[top] = k
         top += 1
-    span_starts = np.empty(top + 1, dtype=np.int64)
+    packed = np.empty(2 + runs + 2 * top + 1, dtype=np.int64)
+    packed[0], packed[1] = runs, top
+    packed[2 : 2 + runs] = collapsed
+    packed[2 + runs : 2 + runs + top] = stack[:top]
+    w = 2 + runs + top
     for k in range(top):
-        span_starts[k] = starts[origin[k]]
-    span_starts[top] = n
-    return collapsed, stack[:top].copy(), span_starts
+        packed[w + k] = starts[origin[k]]
+    packed[w + top] = n
+    return packed
 
 
 @njit(_ENCODE_SIGNATURE, cache=True, nogil=True)
@@ -629,7 +634,7 @@ def encode_walk(
     adj_ptr: np.ndarray,
     adj_idx: np.ndarray,
     reduce_slack: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """Resample, locate and refine a cable in one call: the common case of the encoder.
 
     The steps of :func:`polyroute.encoding.encode` up to the walk of cells: resample at
@@ -639,8 +644,8 @@ def encode_walk(
     largest normal length of ``planes``, see :func:`_locate_rows`), ``refine`` is
     ``(rounds, split)``.
 
-    Returns ``(samples, arc_length, vertices, collapsed, reduced, span_starts, status)``, the
-    last three those of :func:`summarize_walk`. :data:`WALK_FALLBACK` (and nothing
+    Returns ``(samples, arc_length, vertices, summary, status)``, ``summary`` that of
+    :func:`summarize_walk`. :data:`WALK_FALLBACK` (and nothing
     else) when the cable needs what only the step-by-step encoder does: a sample in no cell
     within ``plane_m`` (inside a fixture, or in a sliver gap), below the board, a step still
     between non-adjacent cells after the rounds, zero or non-finite length (a NaN or infinite
@@ -653,12 +658,12 @@ def encode_walk(
     samples, arc, n = resample_polyline(points_world, spacing_m, max_samples)
     vertices = np.empty(max(n, 0), dtype=np.int64)
     if n <= 0:
-        return samples, arc, vertices, none, none, none, WALK_FALLBACK
+        return samples, arc, vertices, none, WALK_FALLBACK
     volume = (T_board_world, T_world_board, work_lo, work_hi)
     limits = np.array([lift_m, below_m, plane_m, lipschitz])
     grid = (grid_lo, voxel_m, dims, table, planes, counts, flat)
     if not _locate_rows(samples, 0, n, vertices, volume, limits, grid):
-        return samples, arc, vertices, none, none, none, WALK_FALLBACK
+        return samples, arc, vertices, none, WALK_FALLBACK
     for r in range(rounds + 1):  # the last pass only checks
         n = vertices.shape[0]
         n_bad = 0
@@ -675,8 +680,7 @@ def encode_walk(
                     long_bad[k] = True
                     n_long += 1
         if n_bad == 0:
-            collapsed, reduced, span_starts = summarize_walk(vertices, reduce_slack)
-            return samples, arc, vertices, collapsed, reduced, span_starts, WALK_DONE
+            return samples, arc, vertices, summarize_walk(vertices, reduce_slack), WALK_DONE
         if n_long == 0 or r == rounds:
             break
         m = n + n_long * (split - 1)
@@ -699,7 +703,7 @@ def encode_walk(
                 new_arc[w] = arc[k] + (arc[k + 1] - arc[k]) * f
                 w += 1
             if not _locate_rows(new_samples, first, w, new_vertices, volume, limits, grid):
-                return samples, arc, vertices, none, none, none, WALK_FALLBACK
+                return samples, arc, vertices, none, WALK_FALLBACK
         samples, arc, vertices = new_samples, new_arc, new_vertices
     # steps between non-adjacent cells are left: the step-by-step path bridges or reports them
-    return samples, arc, vertices, none, none, none, WALK_FALLBACK
+    return samples, arc, vertices, none, WALK_FALLBACK

@@ -301,16 +301,18 @@ def test_walk_summary_matches_the_sequence_functions(walk, reduce):
     from polyroute.sequences import collapse_repeats, reduce_slack_with_origin
 
     vertices = np.array(walk, dtype=np.int64)
-    collapsed, reduced, span_starts = halfspace_kernels.summarize_walk(vertices, reduce)
+    c, r, *packed = halfspace_kernels.summarize_walk(vertices, reduce).tolist()
+    collapsed, reduced, span_starts = packed[:c], packed[c : c + r], packed[c + r :]
+    assert len(span_starts) == r + 1
     expected_collapsed = collapse_repeats(walk)
-    assert tuple(collapsed.tolist()) == expected_collapsed
+    assert tuple(collapsed) == expected_collapsed
     run_starts = [k for k in range(len(walk)) if k == 0 or walk[k] != walk[k - 1]]
     if reduce:
         expected, origin = reduce_slack_with_origin(expected_collapsed)
     else:
         expected, origin = expected_collapsed, tuple(range(len(expected_collapsed)))
-    assert tuple(reduced.tolist()) == expected
-    assert span_starts.tolist() == [run_starts[k] for k in origin] + [len(walk)]
+    assert tuple(reduced) == expected
+    assert span_starts == [run_starts[k] for k in origin] + [len(walk)]
 
 
 @settings(max_examples=100, deadline=None, derandomize=True, database=None)
