@@ -9,6 +9,7 @@ See ``docs/routing.md`` for the cost model and the choice of kernels.
 
 from polyroute.routing.cost import element_costs, elements_match, tunnel_extra
 from polyroute.routing.plan import (
+    OPS,
     EditAction,
     EditPlan,
     GraphLike,
@@ -18,6 +19,7 @@ from polyroute.routing.plan import (
 )
 
 __all__ = [
+    "OPS",
     "EditAction",
     "EditPlan",
     "GraphLike",

@@ -113,6 +113,8 @@ def fill(
     m = goal.shape[0]
     prev = np.zeros(m + 1, dtype=np.int64)
     row = np.zeros(m + 1, dtype=np.int64)
+    best = np.empty(m, dtype=np.int64)  # min(diagonal, up) of the row being filled
+    choice = np.empty(m, dtype=np.uint8)
     prefix = np.zeros(m + 1, dtype=np.int64)
     for j in range(m):
         prefix[j + 1] = prefix[j] + ins[j]
@@ -121,25 +123,41 @@ def fill(
         ci = cur[i]
         di = rem[i]
         total_rem += di
+        # Two passes per row: the diagonal and up candidates depend on the row above only (a
+        # branch-free loop LLVM can vectorise, except for an outside row, which needs the
+        # outside rule); then the left neighbour, a running minimum. Same choices, same ties.
+        if ci == OUTSIDE:
+            for j in range(m):
+                if goal[j] == ci and outside_match(cur, i, goal, j):
+                    diag = prev[j] - di - ins[j]
+                    d = KEEP
+                else:
+                    diag = prev[j] - 1
+                    d = REPLACE
+                up = prev[j + 1]
+                if up < diag:
+                    diag = up
+                    d = REMOVE
+                best[j] = diag
+                choice[j] = d
+        else:
+            for j in range(m):
+                match = goal[j] == ci
+                diag = prev[j] - di - ins[j] if match else prev[j] - 1
+                up = prev[j + 1]
+                lower = up < diag
+                best[j] = up if lower else diag
+                choice[j] = REMOVE if lower else (KEEP if match else REPLACE)
         x = 0
         for j in range(m):
-            if goal[j] == ci and (ci != OUTSIDE or outside_match(cur, i, goal, j)):
-                diag = prev[j] - di - ins[j]
-                d = KEEP
+            t = best[j]
+            if x < t:
+                choice[j] = INSERT
             else:
-                diag = prev[j] - 1
-                d = REPLACE
-            up = prev[j + 1]
-            if up < diag:
-                diag = up
-                d = REMOVE
-            if x < diag:
-                d = INSERT
-            else:
-                x = diag
+                x = t
             row[j + 1] = x
-            if store:
-                dirs[i, j] = d
+        if store:
+            dirs[i, :] = choice
         prev, row = row, prev
         if bound >= 0 and i % _BOUND_EVERY == _BOUND_EVERY - 1:
             # Every path from row i + 1 still needs |(n - i - 1) - (m - j)| indels of cost >= 1.
