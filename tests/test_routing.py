@@ -516,3 +516,13 @@ def test_alignment_is_read_only_and_the_plan_frozen():
     with pytest.raises(IndexError):
         plan.action(len(plan.alignment))
     assert plan.reversed and plan.cost == 0 and plan.edits == ()
+    rows = plan.alignment.copy()
+    rebuilt = EditPlan.from_alignment(
+        plan.cost, plan.reversed, plan.current, plan.goal, rows, plan.directed, plan.tunnels
+    )
+    rows[0, 0] = 3  # the plan took a copy
+    assert rebuilt == plan
+    with pytest.raises(RoutingError, match=r"\(K, 4\) integer rows"):
+        EditPlan.from_alignment(0, False, (), (), np.zeros((2, 3)))
+    with pytest.raises(RoutingError, match=r"\(K, 4\) integer rows"):
+        EditPlan.from_alignment(0, False, (), (), [["a", 1, 2, 3]])

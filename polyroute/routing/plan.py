@@ -117,12 +117,33 @@ class EditPlan:
         directed: bool = False,
         tunnels: frozenset[int] = frozenset(),
     ) -> EditPlan:
-        """A plan from its :attr:`alignment` rows (the actions are built when first read)."""
-        rows = alignment
-        if type(rows) is not np.ndarray or rows.dtype != np.int64 or rows.ndim != 2:
-            rows = np.asarray(alignment, dtype=np.int64).reshape(-1, 4)
+        """A plan from a copy of its :attr:`alignment` rows (the records are built when read).
+
+        Raises:
+            RoutingError: ``alignment`` is not ``(K, 4)`` integer rows.
+        """
+        try:
+            rows = np.array(alignment, dtype=np.int64, copy=True)
+        except (TypeError, ValueError) as exc:
+            raise RoutingError(f"an alignment must be (K, 4) integer rows: {exc}") from None
+        if rows.ndim != 2 or rows.shape[1] != 4:
+            raise RoutingError(f"an alignment must be (K, 4) integer rows, got shape {rows.shape}")
+        return cls._from_rows(cost, reversed, current, goal, rows, directed, tunnels)
+
+    @classmethod
+    def _from_rows(
+        cls,
+        cost: int,
+        rev: bool,
+        current: tuple[int, ...],
+        goal: tuple[int, ...],
+        rows: np.ndarray,
+        directed: bool,
+        tunnels: frozenset[int],
+    ) -> EditPlan:
+        """:meth:`from_alignment` without the copy: ``rows`` (a kernel's output) is the plan's."""
         plan = object.__new__(cls)
-        _fill(plan, cost, reversed, current, goal, directed, tunnels, None, rows)
+        _fill(plan, cost, rev, current, goal, directed, tunnels, None, rows)
         return plan
 
     @property
@@ -260,7 +281,7 @@ def plan_route(
     )
     used = gol[::-1] if rev else gol
     if isinstance(steps, np.ndarray):
-        return EditPlan.from_alignment(cost, rev, cur, used, steps, directed, tunnel_set)
+        return EditPlan._from_rows(cost, rev, cur, used, steps, directed, tunnel_set)
     return EditPlan(cost, rev, cur, used, _actions(steps), directed, tunnel_set)  # type: ignore[arg-type]
 
 
