@@ -217,6 +217,18 @@ def _same_encoding(a, b) -> None:
 STEP_BY_STEP = EncodeOptions(fast_path=False)
 
 
+def _same_as_step_by_step(points, g) -> None:
+    """The default (compiled) encoding equals the step-by-step one, errors included."""
+    try:
+        reference = encode(points, g, options=STEP_BY_STEP)
+    except EncodingError as exc:
+        with pytest.raises(EncodingError) as fast:
+            encode(points, g)
+        assert str(fast.value) == str(exc)
+        return
+    _same_encoding(encode(points, g), reference)
+
+
 @pytest.mark.parametrize("name", ["nist_board", "two_level"])
 @settings(
     max_examples=40,
@@ -234,14 +246,7 @@ def test_compiled_walk_equals_the_step_by_step_encoder(corpus, name, seed, steps
     base, _ = resample(base, 0.004)
     noisy = base + rng.normal(0, noise_mm / 1000, base.shape) * [1, 1, 0]
     for points in (base, noisy):
-        try:
-            reference = encode(points, g, options=STEP_BY_STEP)
-        except EncodingError as exc:
-            with pytest.raises(EncodingError) as fast:
-                encode(points, g)
-            assert str(fast.value) == str(exc)
-            continue
-        _same_encoding(encode(points, g), reference)
+        _same_as_step_by_step(points, g)
 
 
 def test_compiled_walk_handles_the_bundled_cables(nist):
@@ -334,17 +339,6 @@ def test_configuration_tangents_are_computed_once(nist):
     assert config.tangent_at(3) is not config.tangent_at(3)  # views of one cached array
     assert config.tangent_at(3).base is config.tangents
     assert np.allclose(np.linalg.norm(config.tangents, axis=1), 1.0)
-
-
-def _same_as_step_by_step(points, g) -> None:
-    try:
-        reference = encode(points, g, options=STEP_BY_STEP)
-    except EncodingError as exc:
-        with pytest.raises(EncodingError) as fast:
-            encode(points, g)
-        assert str(fast.value) == str(exc)
-        return
-    _same_encoding(encode(points, g), reference)
 
 
 @pytest.mark.parametrize("name", ["nist_board", "two_level"])
