@@ -48,16 +48,15 @@ _GRID_BEST_SIGNATURE = (
     f"{_F3}, {_I1})"
 )
 _VOXEL_SIGNATURE = f"int64(float64, float64, float64, {_F1}, {_F1}, {_I1})"
+_VOXEL_BEST_SIGNATURE = (
+    f"Tuple((int64, float64))(int64, float64, float64, float64, int32[:, ::1], {_F3}, {_I1})"
+)
 _GRID_SIGNATURE = (
     f"void({_F2}, int8[::1], {_F1}, {_F1}, {_I1}, int32[:, ::1], {_F3}, {_I1}, {_I1}, {_F1})"
 )
 _RESAMPLE_SIGNATURE = f"Tuple(({_F2}, {_F1}, int64))({_F2}, float64, int64)"
 _ADJACENT_SIGNATURE = f"boolean(int64, int64, {_I1}, {_I1})"
 _GRID_ARGS = f"{_F1}, {_F1}, {_I1}, int32[:, ::1], {_F3}, {_I1}"
-_LOCATE_ONE_SIGNATURE = (
-    f"int64(float64, float64, float64, {_F2}, {_F2}, {_F1}, {_F1}, float64, float64, float64, "
-    f"{_GRID_ARGS})"
-)
 _ENCODE_SIGNATURE = (
     f"Tuple(({_F2}, {_F1}, {_I1}, {_I1}, int64))({_F2}, float64, int64, {_F2}, "
     f"{_F2}, {_F1}, {_F1}, {_F1}, {_I1}, {_GRID_ARGS}, boolean[:, ::1], {_I1}, {_I1}, boolean)"
@@ -195,6 +194,30 @@ def voxel_index(
     return (ix * dims[1] + iy) * dims[2] + iz
 
 
+@njit(_VOXEL_BEST_SIGNATURE, cache=True, nogil=True, inline="always")
+def voxel_best(
+    flat: int,
+    x: float,
+    y: float,
+    z: float,
+    table: np.ndarray,
+    planes: np.ndarray,
+    counts: np.ndarray,
+) -> tuple[int, float]:
+    """:func:`grid_best` in the voxel of flat index ``flat`` (where the point lies)."""
+    best = -1
+    best_value = np.inf
+    for t in range(table.shape[1]):
+        k = table[flat, t]
+        if k < 0:
+            break
+        v = halfspace_value(planes, counts, k, x, y, z, best_value)
+        if v < best_value:  # candidates come in increasing order: ties keep the earlier
+            best = k
+            best_value = v
+    return best, best_value
+
+
 @njit(_GRID_BEST_SIGNATURE, cache=True, nogil=True, inline="always")
 def grid_best(
     x: float,
@@ -212,18 +235,7 @@ def grid_best(
     ``table[voxel]`` lists the voxel's candidate cells in increasing order (``-1`` padded); a
     tie goes to the smaller cell index. ``(-1, inf)`` when the voxel has no candidate.
     """
-    flat = voxel_index(x, y, z, grid_lo, voxel_m, dims)
-    best = -1
-    best_value = np.inf
-    for t in range(table.shape[1]):
-        k = table[flat, t]
-        if k < 0:
-            break
-        v = halfspace_value(planes, counts, k, x, y, z, best_value)
-        if v < best_value:  # candidates come in increasing order: ties keep the earlier
-            best = k
-            best_value = v
-    return best, best_value
+    return voxel_best(voxel_index(x, y, z, grid_lo, voxel_m, dims), x, y, z, table, planes, counts)
 
 
 @njit(_GRID_SIGNATURE, cache=True, nogil=True)
@@ -433,39 +445,6 @@ def adjacent(u: int, v: int, adj_ptr: np.ndarray, adj_idx: np.ndarray) -> bool:
     return False
 
 
-@njit(_LOCATE_ONE_SIGNATURE, cache=True, nogil=True, inline="always")
-def _locate_one(
-    x: float,
-    y: float,
-    z: float,
-    T_board_world: np.ndarray,
-    T_world_board: np.ndarray,
-    work_lo: np.ndarray,
-    work_hi: np.ndarray,
-    lift_m: float,
-    below_m: float,
-    plane_m: float,
-    grid_lo: np.ndarray,
-    voxel_m: np.ndarray,
-    dims: np.ndarray,
-    table: np.ndarray,
-    planes: np.ndarray,
-    counts: np.ndarray,
-) -> int:
-    """The vertex of one world point (``-1`` beside the volume), ``-2`` when it is in no cell."""
-    code, cx, cy, cz = to_volume(
-        x, y, z, T_board_world, T_world_board, work_lo, work_hi, lift_m, below_m
-    )
-    if code == BESIDE:
-        return -1
-    if code == BELOW:
-        return -2
-    best, value = grid_best(cx, cy, cz, grid_lo, voxel_m, dims, table, planes, counts)
-    if best < 0 or not value <= plane_m:
-        return -2
-    return best
-
-
 @njit(cache=True, nogil=True)
 def _locate_rows(
     points: np.ndarray,
@@ -476,7 +455,11 @@ def _locate_rows(
     limits: np.ndarray,
     grid: tuple,
 ) -> bool:
-    """:func:`_locate_one` of ``points[start:stop]`` into ``out``; ``False`` at a point in no cell.
+    """The vertices of ``points[start:stop]`` into ``out``; ``False`` at a point in no cell.
+
+    A point's vertex is ``-1`` beside the work volume; otherwise, after :func:`to_volume`, the
+    :func:`grid_best` cell when its value is at most ``plane_m``. A point below the board or in
+    no cell stops the loop there (nothing is written for it).
 
     Compiled with its caller (its tuple arguments have no short signature to write).
 
@@ -489,8 +472,8 @@ def _locate_rows(
     1 up to rounding) times the distance moved, a flat plane's (``flat``, parallel to the board)
     by at most that times the height change plus :data:`FLAT_SLOPE` times the distance. So a
     point whose voxel has that one candidate and that is near enough to the last point where
-    the cell's values were computed is in the cell without a plane test: the result
-    :func:`_locate_one` gives.
+    the cell's values were computed is in the cell without a plane test: the result the plane
+    tests would give.
     """
     T_bw, T_wb, lo, hi = volume
     lift_m, below_m, plane_m, lipschitz = limits[0], limits[1], limits[2], limits[3]
@@ -530,7 +513,7 @@ def _locate_rows(
             level_room = plane_m - level - 1e-12
             out[p] = only
             continue
-        best, value = grid_best(x, y, z, grid_lo, voxel_m, dims, table, planes, counts)
+        best, value = voxel_best(flat_index, x, y, z, table, planes, counts)
         if best < 0 or not value <= plane_m:
             return False
         out[p] = best

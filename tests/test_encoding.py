@@ -440,9 +440,14 @@ def test_locating_a_path_skips_only_plane_tests_whose_answer_is_known(
     steps = direction * step_m + rng.normal(0, wobble * step_m, (400, 3))
     path = np.ascontiguousarray(np.array(start) + np.cumsum(steps, axis=0))
     volume, limits, grid = _box_arguments(plane_m)
-    expected = []
+    expected = []  # per point, every plane tested: -1 beside the volume, -2 in no cell
     for x, y, z in path:
-        v = hk._locate_one(x, y, z, *volume, limits[0], limits[1], limits[2], *grid[:6])
+        code, cx, cy, cz = hk.to_volume(x, y, z, *volume, limits[0], limits[1])
+        if code == hk.BESIDE:
+            v = -1
+        else:
+            best, value = hk.grid_best(cx, cy, cz, *grid[:6])
+            v = best if code == hk.IN_VOLUME and best >= 0 and value <= limits[2] else -2
         expected.append(v)
         if v == -2:
             break
