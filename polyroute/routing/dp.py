@@ -328,7 +328,7 @@ def compiled_plan(
     dirs, out = _general_buffers(n, m, backtrace)
     cost, rev, start = compiled.solve(data, n, m, directed, backtrace, dirs, out)
     del dirs
-    return cost, bool(rev), _steps(current, goal, rev, out[start:], record) if backtrace else None
+    return cost, bool(rev), _backtrace(current, goal, rev, out[start:], backtrace, record)
 
 
 def compiled_tunnel_plan(
@@ -364,9 +364,12 @@ def compiled_tunnel_plan(
 
 def _general_buffers(n: int, m: int, backtrace: bool) -> tuple[np.ndarray, np.ndarray]:
     """The choice matrix and the output rows of a general-cost kernel."""
-    dirs = np.empty((n, m) if backtrace else (0, 0), dtype=np.uint8)
-    out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
-    return dirs, out
+    return np.empty((n, m) if backtrace else (0, 0), dtype=np.uint8), _out_rows(n, m, backtrace)
+
+
+def _out_rows(n: int, m: int, backtrace: bool) -> np.ndarray:
+    """The buffer a compiled kernel writes its backtrace rows ``(op, i, j, cost)`` into."""
+    return np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
 
 
 def compiled_unit_plan(
@@ -389,7 +392,7 @@ def compiled_unit_plan(
     rows = m + 1 if backtrace else 0
     vps = np.empty((rows, words), dtype=np.uint64)
     vns = np.empty((rows, words), dtype=np.uint64)
-    out = np.empty((n + m if backtrace else 0, 4), dtype=np.int64)
+    out = _out_rows(n, m, backtrace)
     cost, rev, start = compiled.solve_unit(
         data, n, m, directed, backtrace, masks, vps, vns, out, limit, check_slack
     )
@@ -408,7 +411,9 @@ def _backtrace(
     """What the compiled plans return for their backtrace rows: nothing, the rows or steps."""
     if not backtrace:
         return None
-    return rows if record is None else _steps(current, goal, rev, rows, record)
+    if record is None:
+        return rows
+    return steps_from_rows(current, goal[::-1] if rev else goal, rows, record)
 
 
 #: Operation of each op code in the compiled kernels' rows.
@@ -434,10 +439,3 @@ def steps_from_rows(
         else:
             append(new(record, (ops[op], i, j, current[i], goal_used[j], c)))
     return steps
-
-
-def _steps(
-    current: tuple[int, ...], goal: tuple[int, ...], rev: int, rows: np.ndarray, record: type
-) -> list[Step]:
-    """:func:`steps_from_rows` of rows computed against ``goal`` read as given or reversed."""
-    return steps_from_rows(current, goal[::-1] if rev else goal, rows, record)
