@@ -266,11 +266,13 @@ _FLOAT64 = np.dtype(np.float64)
 def _plain_points(points: object) -> bool:
     """Whether ``points`` is already what :func:`validate_points` returns, finiteness aside.
 
-    A C-contiguous (N, 3) float64 array (its strides are ``(24, 8)``), N within the limits.
+    A C-contiguous (N, 3) native float64 array (its strides are ``(24, 8)``), N within the
+    limits. The dtype is compared by value: arrays made by the compiled kernels (a resampled
+    cable, say) carry their own float64 dtype object, not numpy's shared one.
     """
     return (
         type(points) is np.ndarray
-        and points.dtype is _FLOAT64
+        and points.dtype == _FLOAT64
         and points.strides == (24, 8)
         and points.ndim == 2
         and 2 <= points.shape[0] <= MAX_POINTS

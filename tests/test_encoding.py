@@ -299,6 +299,26 @@ def test_non_finite_arrays_taking_the_compiled_walk_are_refused(nist, bad, where
         encode(points, nist.graph)
 
 
+def test_plain_arrays_skip_validation_whatever_their_dtype_object(nist, monkeypatch):
+    # a resampled cable comes out of a compiled kernel with a float64 dtype object of its own;
+    # it is as plain as a numpy-made array (no up-front validation), a byte-swapped one is not
+    import polyroute.encoding as encoding
+
+    made = np.array(read_cable(nist.scene.folder / "cables" / "current.csv"))
+    resampled, _ = resample(made, 0.004)
+    swapped = made.astype(">f8")
+    calls = []
+    original = encoding.validate_points
+    monkeypatch.setattr(
+        encoding, "validate_points", lambda p, **kw: calls.append(p) or original(p, **kw)
+    )
+    for points in (made, resampled):
+        encode(points, nist.graph)
+    assert calls == []
+    assert encode(swapped, nist.graph).vertices == encode(made, nist.graph).vertices
+    assert len(calls) == 1 and calls[0] is swapped
+
+
 @settings(max_examples=300, deadline=None, derandomize=True, database=None)
 @given(st.lists(st.integers(-1, 4), min_size=1, max_size=60), st.booleans())
 def test_walk_summary_matches_the_sequence_functions(walk, reduce):
