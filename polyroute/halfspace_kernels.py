@@ -473,37 +473,81 @@ def _locate_rows(
     by at most that times the height change plus :data:`FLAT_SLOPE` times the distance. So a
     point whose voxel has that one candidate and that is near enough to the last point where
     the cell's values were computed is in the cell without a plane test: the result the plane
-    tests would give.
+    tests would give. In a voxel with several candidates the previous point's cell, when it is
+    one of them, is tested first: the others then stop at their first plane above its value
+    (the smallest value wins, the smaller cell on a tie, as in :func:`voxel_best`).
+
+    This is the encoder's hottest loop: :func:`to_volume`, :func:`voxel_index` and the plane
+    tests are spelled out here with the transforms and bounds read once (as calls, inlined or
+    not, numba compiles this loop to code about twice as slow).
     """
     T_bw, T_wb, lo, hi = volume
     lift_m, below_m, plane_m, lipschitz = limits[0], limits[1], limits[2], limits[3]
     grid_lo, voxel_m, dims, table, planes, counts, flat = grid
+    b00, b01, b02, b03 = T_bw[0, 0], T_bw[0, 1], T_bw[0, 2], T_bw[0, 3]
+    b10, b11, b12, b13 = T_bw[1, 0], T_bw[1, 1], T_bw[1, 2], T_bw[1, 3]
+    b20, b21, b22, b23 = T_bw[2, 0], T_bw[2, 1], T_bw[2, 2], T_bw[2, 3]
+    w00, w01, w02, w03 = T_wb[0, 0], T_wb[0, 1], T_wb[0, 2], T_wb[0, 3]
+    w10, w11, w12, w13 = T_wb[1, 0], T_wb[1, 1], T_wb[1, 2], T_wb[1, 3]
+    w20, w21, w22, w23 = T_wb[2, 0], T_wb[2, 1], T_wb[2, 2], T_wb[2, 3]
+    lo_x, lo_y, hi_x, hi_y = lo[0], lo[1], hi[0], hi[1]
+    floor_m, z_min, z_max = lo[2] - below_m, lo[2] + lift_m, hi[2] - lift_m
+    gx, gy, gz = grid_lo[0], grid_lo[1], grid_lo[2]
+    vx, vy, vz = voxel_m[0], voxel_m[1], voxel_m[2]
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    width = table.shape[1]
     ref_cell = -1
     side_reach = 0.0  # distance within which ref_cell's side planes stay below plane_m
     level_room = 0.0  # how much its flat planes may rise before plane_m
     rx, ry, rz = 0.0, 0.0, 0.0
+    last = -1  # cell of the previous point located here
     for p in range(start, stop):
-        code, x, y, z = to_volume(
-            points[p, 0], points[p, 1], points[p, 2], T_bw, T_wb, lo, hi, lift_m, below_m
-        )
-        if code == BESIDE:
+        # to_volume
+        px, py, pz = points[p, 0], points[p, 1], points[p, 2]
+        bx = b00 * px + b01 * py + b02 * pz + b03
+        by = b10 * px + b11 * py + b12 * pz + b13
+        bz = b20 * px + b21 * py + b22 * pz + b23
+        if bx < lo_x or bx > hi_x or by < lo_y or by > hi_y:
             out[p] = -1
             continue
-        if code == BELOW:
+        if bz < floor_m:
             return False
-        flat_index = voxel_index(x, y, z, grid_lo, voxel_m, dims)
-        only = table[flat_index, 0]
-        if only >= 0 and (table.shape[1] == 1 or table[flat_index, 1] < 0):
+        bz = min(max(bz, z_min), z_max)
+        x = w00 * bx + w01 * by + w02 * bz + w03
+        y = w10 * bx + w11 * by + w12 * bz + w13
+        z = w20 * bx + w21 * by + w22 * bz + w23
+        # voxel_index
+        ix = min(max(int(np.floor((x - gx) / vx)), 0), nx - 1)
+        iy = min(max(int(np.floor((y - gy) / vy)), 0), ny - 1)
+        iz = min(max(int(np.floor((z - gz) / vz)), 0), nz - 1)
+        voxel = (ix * ny + iy) * nz + iz
+        only = table[voxel, 0]
+        if only >= 0 and (width == 1 or table[voxel, 1] < 0):
             if only == ref_cell and side_reach > 0:
                 dx, dy, dz = x - rx, y - ry, z - rz
-                rise = abs(T_bw[2, 0] * dx + T_bw[2, 1] * dy + T_bw[2, 2] * dz)
+                rise = abs(b20 * dx + b21 * dy + b22 * dz)
                 if (
                     dx * dx + dy * dy + dz * dz < side_reach * side_reach
                     and lipschitz * rise + FLAT_SLOPE * side_reach < level_room
                 ):
                     out[p] = only
+                    last = only
                     continue
-            side, level = halfspace_value_split(planes, counts, flat, only, x, y, z)
+            # halfspace_value_split
+            side = -np.inf
+            level = -np.inf
+            for h in range(counts[only]):
+                v = (
+                    planes[only, h, 0] * x
+                    + planes[only, h, 1] * y
+                    + planes[only, h, 2] * z
+                    + planes[only, h, 3]
+                )
+                if flat[only, h]:
+                    if v > level:
+                        level = v
+                elif v > side:
+                    side = v
             if not max(side, level) <= plane_m:
                 return False
             # a hair short of the exact bounds: a skipped value stays below plane_m after
@@ -512,11 +556,34 @@ def _locate_rows(
             side_reach = (plane_m - side) / lipschitz - 1e-12
             level_room = plane_m - level - 1e-12
             out[p] = only
+            last = only
             continue
-        best, value = voxel_best(flat_index, x, y, z, table, planes, counts)
-        if best < 0 or not value <= plane_m:
+        # voxel_best, the previous point's cell first when it is a candidate
+        best = -1
+        best_value = np.inf
+        if last >= 0:
+            for t in range(width):
+                k = table[voxel, t]
+                if k < 0 or k > last:
+                    break
+                if k == last:
+                    best = last
+                    best_value = halfspace_value(planes, counts, last, x, y, z, np.inf)
+                    break
+        for t in range(width):
+            k = table[voxel, t]
+            if k < 0:
+                break
+            if k == best:
+                continue
+            v = halfspace_value(planes, counts, k, x, y, z, best_value)
+            if v < best_value or (v == best_value and k < best):
+                best = k
+                best_value = v
+        if best < 0 or not best_value <= plane_m:
             return False
         out[p] = best
+        last = best
     return True
 
 

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from polyroute.cables import cable_through_walk, random_walk
@@ -453,13 +453,17 @@ def _box_arguments(plane_m: float):
 def test_locating_a_path_skips_only_plane_tests_whose_answer_is_known(
     start, heading, climb, step_m, plane_m, wobble
 ):
-    from polyroute import halfspace_kernels as hk
 
     rng = np.random.default_rng(int(heading * 1e6))
     direction = np.array([np.cos(heading), np.sin(heading), climb])
     steps = direction * step_m + rng.normal(0, wobble * step_m, (400, 3))
     path = np.ascontiguousarray(np.array(start) + np.cumsum(steps, axis=0))
-    volume, limits, grid = _box_arguments(plane_m)
+    _locate_rows_matches_per_point_location(path, *_box_arguments(plane_m))
+
+
+def _locate_rows_matches_per_point_location(path, volume, limits, grid):
+    from polyroute import halfspace_kernels as hk
+
     expected = []  # per point, every plane tested: -1 beside the volume, -2 in no cell
     for x, y, z in path:
         code, cx, cy, cz = hk.to_volume(x, y, z, *volume, limits[0], limits[1])
@@ -477,3 +481,62 @@ def test_locating_a_path_skips_only_plane_tests_whose_answer_is_known(
     done = len(expected) if located else len(expected) - 1
     assert out[:done].tolist() == expected[:done]
     assert (out[done:] == -9).all()  # it stopped at the first point in no cell, as it must
+
+
+# Three overlapping cells, all candidates of a one-voxel grid: cells 0 and 1 share their x
+# walls and their -y wall (equal values wherever those planes are the largest: ties), cell 1
+# reaches further in +y (it wins there), cell 2 is a slanted box across both.
+_OVERLAP_PLANES = np.array(
+    [
+        [[1, 0, 0, -0.5], [-1, 0, 0, -0.5], [0, 1, 0, -0.5], [0, -1, 0, -0.5], [0, 0, -1, 0]],
+        [[1, 0, 0, -0.5], [-1, 0, 0, -0.5], [0, 1, 0, -2.5], [0, -1, 0, -0.5], [0, 0, -1, 0]],
+        [
+            [0.6, 0.8, 0, -0.3],
+            [-0.6, -0.8, 0, -0.3],
+            [-0.8, 0.6, 0, -0.4],
+            [0.8, -0.6, 0, -0.4],
+            [0, 0, -1, 0],
+        ],
+    ],
+    dtype=float,
+)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(
+    start=st.tuples(st.floats(-0.6, 0.6), st.floats(-0.6, 2.0), st.floats(0.0, 0.5)),
+    heading=st.floats(0, 2 * np.pi),
+    step_m=st.sampled_from([1e-3, 0.01, 0.05]),
+    quantum=st.sampled_from([0.0, 0.125]),
+    split=st.booleans(),
+)
+# from cell 1 (deepest there) across into the voxel that does not list it
+@example(start=(-0.3, 1.0, 0.2), heading=0.0, step_m=0.01, quantum=0.0, split=True)
+def test_locating_a_path_through_overlapping_candidates_keeps_the_deepest_cell(
+    start, heading, step_m, quantum, split
+):
+    # several candidates per voxel: the previous point's cell is tested first, the others stop
+    # early; the result must still be the smallest value among the voxel's candidates, the
+    # smaller cell on a tie (points on a 1/8 lattice make exact ties between cells 0 and 1
+    # common). With ``split`` the grid has two voxels (x < 0, x >= 0) and cell 1 is left out of
+    # the second one's candidates: only a voxel's candidates may be chosen.
+    from polyroute import halfspace_kernels as hk
+
+    eye = np.eye(4)
+    volume = (eye, eye.copy(), np.array([-1.0, -1.0, 0.0]), np.array([1.0, 3.0, 1.0]))
+    limits = np.array([1e-4, 2e-3, 1e-6, 1.0 + 1e-9])
+    flat = np.linalg.norm(_OVERLAP_PLANES[:, :, :2], axis=2) <= hk.FLAT_SLOPE
+    counts = np.array([5, 5, 5], dtype=np.int64)
+    grid_lo = np.array([-1.0, -1.0, 0.0])
+    if split:
+        table = np.array([[0, 1, 2], [0, 2, -1]], dtype=np.int32)
+        voxel_m, dims = np.array([1.0, 4.0, 1.0]), np.array([2, 1, 1], dtype=np.int64)
+    else:
+        table = np.array([[0, 1, 2]], dtype=np.int32)
+        voxel_m, dims = np.array([2.0, 4.0, 1.0]), np.ones(3, np.int64)
+    grid = (grid_lo, voxel_m, dims, table, _OVERLAP_PLANES, counts, flat)
+    direction = np.array([np.cos(heading), np.sin(heading), 0.0])
+    path = np.array(start) + np.outer(np.arange(1, 201), direction * step_m)
+    if quantum:
+        path = np.round(path / quantum) * quantum
+    _locate_rows_matches_per_point_location(np.ascontiguousarray(path), volume, limits, grid)
