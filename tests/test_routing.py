@@ -526,3 +526,29 @@ def test_alignment_is_read_only_and_the_plan_frozen():
         EditPlan.from_alignment(0, False, (), (), np.zeros((2, 3)))
     with pytest.raises(RoutingError, match=r"\(K, 4\) integer rows"):
         EditPlan.from_alignment(0, False, (), (), [["a", 1, 2, 3]])
+
+
+@pytest.mark.parametrize("keep_bytes", [dp.SCRATCH_KEEP_BYTES, 0])
+def test_plans_made_in_threads_equal_plans_made_one_at_a_time(monkeypatch, keep_bytes):
+    # the compiled kernels release the GIL and work in a scratch buffer that each thread keeps
+    # for its next plan (or, above the size kept, one of the plan's own)
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(3)
+    cases = []
+    for _ in range(40):
+        n, m = rng.integers(8, 160, size=2)
+        tunnels = frozenset(rng.choice(9, size=rng.integers(0, 3), replace=False).tolist())
+        cases.append(
+            (rng.integers(-1, 9, size=n).tolist(), rng.integers(-1, 9, size=m).tolist(), tunnels)
+        )
+
+    def plan(case):
+        return plan_route(case[0], case[1], tunnels=case[2], reduce_slack=False)
+
+    expected = [python_plan(a, b, t, False) for a, b, t in cases]
+    monkeypatch.setattr(dp, "SCRATCH_KEEP_BYTES", keep_bytes)
+    with ThreadPoolExecutor(4) as pool:
+        for _ in range(3):
+            got = [(p.cost, p.reversed, list(map(tuple, p.actions))) for p in pool.map(plan, cases)]
+            assert got == [(c, r, [tuple(s) for s in steps]) for c, r, steps in expected]

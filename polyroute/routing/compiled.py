@@ -43,7 +43,7 @@ _SOLVE_SIGNATURE = (
     f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[:, ::1], int64[:, ::1])"
 )
 _TUNNELS_SIGNATURE = (
-    f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[:, ::1], int64[:, ::1], "
+    f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[::1], int64[:, ::1], "
     "int64, boolean)"
 )
 _SCREEN_SIGNATURE = f"int64({_I64}, int64, int64, int64, boolean)"
@@ -53,8 +53,8 @@ _MASKS_SIGNATURE = f"void({_I64}, {_I64}, {_U64_2D})"
 _BITS_SIGNATURE = f"int64({_U64_2D}, int64, boolean, {_U64_2D}, {_U64_2D}, boolean)"
 _PREFIX_SIGNATURE = "int64(uint64[::1], int64)"
 _UNIT_SIGNATURE = (
-    f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, {_U64_2D}, {_U64_2D}, "
-    f"{_U64_2D}, int64[:, ::1], int64, boolean)"
+    f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[::1], int64[:, ::1], "
+    "int64, boolean)"
 )
 
 #: :func:`screen` results, returned negated as the cost of :func:`solve_tunnels` and
@@ -287,7 +287,7 @@ def solve_tunnels(
     m: int,
     directed: bool,
     backtrace: bool,
-    dirs: np.ndarray,
+    scratch: np.ndarray,
     out: np.ndarray,
     limit: int,
     check_slack: bool,
@@ -295,13 +295,15 @@ def solve_tunnels(
     """:func:`solve` with the element costs computed here from the tunnel vertices.
 
     ``data`` is ``current (n), goal (m), tunnel vertices (sorted)``; the costs are those of
-    :func:`polyroute.routing.cost.element_costs`. The sequences are first checked by
-    :func:`screen` with ``limit`` and ``check_slack``; when it finds something the result is
-    ``(-reason, 0, n + m)`` and nothing is solved.
+    :func:`polyroute.routing.cost.element_costs`. ``scratch`` holds at least
+    :func:`tunnel_scratch_bytes` bytes (the backtrace choices are kept there). The sequences are
+    first checked by :func:`screen` with ``limit`` and ``check_slack``; when it finds something
+    the result is ``(-reason, 0, n + m)`` and nothing is solved.
     """
     reason = screen(data, n, m, limit, check_slack)
     if reason:
         return -reason, 0, n + m
+    dirs = scratch[: n * m if backtrace else 0].reshape((n, m) if backtrace else (0, 0))
     tunnels = data[n + m :]
     full = np.empty(2 * (n + m), dtype=np.int64)
     full[: n + m] = data[: n + m]
@@ -323,7 +325,20 @@ def popcount(x: int) -> int:
 
 @njit(_MASKS_SIGNATURE, cache=True, nogil=True)
 def match_masks(cur: np.ndarray, goal: np.ndarray, masks: np.ndarray) -> None:
-    """Set in ``masks[j]`` (64-bit words) the bit of each ``i`` that matches ``goal[j]``."""
+    """Set in ``masks[j]`` (64-bit words) the bit of each ``i`` that matches ``goal[j]``.
+
+    Up to 64 current elements (one word) by comparing every pair, else through a sort of
+    ``cur`` (``O((n + m) log n)`` instead of ``O(n m)``).
+    """
+    if 0 < cur.shape[0] <= 64:
+        for j in range(goal.shape[0]):
+            g = goal[j]
+            word = np.uint64(0)
+            for i in range(cur.shape[0]):
+                if cur[i] == g and (g != OUTSIDE or outside_match(cur, i, goal, j)):
+                    word |= np.uint64(1) << np.uint64(i)
+            masks[j, 0] = word
+        return
     order = np.argsort(cur, kind="mergesort")
     ordered = cur[order]
     masks[:] = 0
@@ -413,6 +428,17 @@ def prefix_count(words: np.ndarray, k: int) -> int:
     return total
 
 
+def tunnel_scratch_bytes(n: int, m: int, backtrace: bool) -> int:
+    """Bytes of ``scratch`` :func:`solve_tunnels` needs: one choice per DP cell."""
+    return n * m if backtrace else 0
+
+
+def unit_scratch_bytes(n: int, m: int, backtrace: bool) -> int:
+    """Bytes of ``scratch`` :func:`solve_unit` needs: the masks and the column deltas."""
+    rows = 3 * m + 2 if backtrace else m
+    return 8 * rows * ((n + 63) // 64)
+
+
 @njit(_UNIT_SIGNATURE, cache=True, nogil=True)
 def solve_unit(
     data: np.ndarray,
@@ -420,9 +446,7 @@ def solve_unit(
     m: int,
     directed: bool,
     backtrace: bool,
-    masks: np.ndarray,
-    vps: np.ndarray,
-    vns: np.ndarray,
+    scratch: np.ndarray,
     out: np.ndarray,
     limit: int,
     check_slack: bool,
@@ -437,9 +461,9 @@ def solve_unit(
         m: length of the goal sequence.
         directed: see :func:`solve`.
         backtrace: see :func:`solve`.
-        masks: ``(m, ceil(n / 64))`` scratch for :func:`match_masks`.
-        vps: ``(m + 1, ceil(n / 64))`` scratch for the backtrace.
-        vns: the same.
+        scratch: at least :func:`unit_scratch_bytes` bytes, 8-byte aligned: the
+            ``(m, ceil(n / 64))`` words of :func:`match_masks`, then (with the backtrace) the
+            two ``(m + 1, ceil(n / 64))`` column deltas of :func:`bits_fill`.
         out: see :func:`solve`.
         limit: see :func:`screen`.
         check_slack: see :func:`screen`.
@@ -450,6 +474,12 @@ def solve_unit(
     reason = screen(data, n, m, limit, check_slack)
     if reason:
         return -reason, 0, n + m
+    words = (n + 63) // 64
+    rows = m + 1 if backtrace else 0
+    carved = scratch[: 8 * words * (m + 2 * rows)].view(np.uint64)
+    masks = carved[: m * words].reshape((m, words))
+    vps = carved[m * words : (m + rows) * words].reshape((rows, words))
+    vns = carved[(m + rows) * words : (m + 2 * rows) * words].reshape((rows, words))
     cur = data[:n]
     goal = data[n : n + m]
     match_masks(cur, goal, masks)

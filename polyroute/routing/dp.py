@@ -31,6 +31,7 @@ the final cost cannot be below ``bound``: every path through row ``i`` at column
 
 from __future__ import annotations
 
+import threading
 from operator import add
 from typing import Any
 
@@ -321,8 +322,7 @@ def compiled_plan(
         ``(cost, reversed, steps)``, ``steps`` in alignment order (``None`` without backtrace),
         with ``j`` and ``vertex_to`` referring to the goal in the orientation used.
     """
-    from polyroute.routing import compiled
-
+    compiled = _compiled()
     n, m = len(current), len(goal)
     data = np.array([*current, *goal, *remove, *insert], dtype=np.int64)
     dirs, out = _general_buffers(n, m, backtrace)
@@ -350,16 +350,70 @@ def compiled_tunnel_plan(
     :func:`polyroute.routing.compiled.screen`); a negative cost is the reason it found, and
     nothing was solved.
     """
-    from polyroute.routing import compiled
-
+    compiled = _compiled()
     n, m = len(current), len(goal)
-    data = np.array([*current, *goal, *sorted(tunnels)], dtype=np.int64)
-    dirs, out = _general_buffers(n, m, backtrace)
+    data = np.array([*current, *goal, *_sorted_tunnels(tunnels)], dtype=np.int64)
+    scratch = _scratch(compiled.tunnel_scratch_bytes(n, m, backtrace))
+    out = _out_rows(n, m, backtrace)
     cost, rev, start = compiled.solve_tunnels(
-        data, n, m, directed, backtrace, dirs, out, limit, check_slack
+        data, n, m, directed, backtrace, scratch, out, limit, check_slack
     )
-    del dirs
+    del scratch
     return cost, bool(rev), _backtrace(current, goal, rev, out[start:], backtrace, record)
+
+
+_COMPILED: Any = None
+
+
+def _compiled() -> Any:
+    """:mod:`polyroute.routing.compiled`, imported (with numba) on the first call."""
+    global _COMPILED
+    if _COMPILED is None:
+        from polyroute.routing import compiled
+
+        _COMPILED = compiled
+    return _COMPILED
+
+
+_LAST_TUNNELS: tuple[Any, tuple[int, ...]] = (None, ())
+
+
+def _sorted_tunnels(tunnels: frozenset[int]) -> tuple[int, ...]:
+    """``tuple(sorted(tunnels))``, kept for the last set seen (a loop plans with one set).
+
+    A frozenset cannot change, so its identity says the contents are the same; the pair is
+    replaced in one assignment, so threads never see one set's key with another's value.
+    """
+    global _LAST_TUNNELS
+    last = _LAST_TUNNELS
+    if last[0] is tunnels:
+        return last[1]
+    ordered = tuple(sorted(tunnels))
+    if type(tunnels) is frozenset:
+        _LAST_TUNNELS = (tunnels, ordered)
+    return ordered
+
+
+#: Scratch buffers up to this size are kept per thread and reused by the next plan; larger
+#: plans allocate theirs (and free it after the call).
+SCRATCH_KEEP_BYTES = 1 << 20
+
+_SCRATCH = threading.local()
+
+
+def _scratch(nbytes: int) -> np.ndarray:
+    """At least ``nbytes`` bytes of kernel scratch (uint8, 8-byte aligned), not to be kept.
+
+    Small buffers are the calling thread's own and are reused by its next plan (the compiled
+    kernels release the GIL, so threads must not share one).
+    """
+    buf = getattr(_SCRATCH, "buf", None)
+    if buf is not None and buf.shape[0] >= nbytes:
+        return buf
+    if nbytes > SCRATCH_KEEP_BYTES:
+        return np.empty(nbytes, dtype=np.uint8)
+    buf = _SCRATCH.buf = np.empty(max(nbytes, 4096), dtype=np.uint8)
+    return buf
 
 
 def _general_buffers(n: int, m: int, backtrace: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -383,20 +437,15 @@ def compiled_unit_plan(
     check_slack: bool = False,
 ) -> tuple[int, bool, Any]:
     """:func:`compiled_tunnel_plan` for unit costs, by the compiled bit-parallel kernel."""
-    from polyroute.routing import compiled
-
+    compiled = _compiled()
     n, m = len(current), len(goal)
-    words = (n + 63) // 64
     data = np.array([*current, *goal], dtype=np.int64)
-    masks = np.empty((m, words), dtype=np.uint64)
-    rows = m + 1 if backtrace else 0
-    vps = np.empty((rows, words), dtype=np.uint64)
-    vns = np.empty((rows, words), dtype=np.uint64)
+    scratch = _scratch(compiled.unit_scratch_bytes(n, m, backtrace))
     out = _out_rows(n, m, backtrace)
     cost, rev, start = compiled.solve_unit(
-        data, n, m, directed, backtrace, masks, vps, vns, out, limit, check_slack
+        data, n, m, directed, backtrace, scratch, out, limit, check_slack
     )
-    del masks, vps, vns
+    del scratch
     return cost, bool(rev), _backtrace(current, goal, rev, out[start:], backtrace, record)
 
 
