@@ -71,10 +71,24 @@ class Configuration:
         return tangents  # type: ignore[return-value]
 
     def tangent_at(self, sample: int) -> np.ndarray:
-        """Unit tangent of the cable at sample index ``sample`` (read-only)."""
-        if 0 <= sample < len(self.samples_m):
-            return self.tangents[sample]
-        return unit_tangent(self.samples_m, sample)
+        """Unit tangent of the cable at sample index ``sample`` (read-only, kept).
+
+        A row of :attr:`tangents` once those are computed, else this one sample's tangent
+        (the closed loop reads three tangents of a fresh cable: computing all of them would
+        cost more).
+        """
+        derived = self.derived
+        tangents = derived.get("tangents")
+        if tangents is not None and 0 <= sample < len(tangents):
+            return tangents[sample]  # type: ignore[index]
+        at = derived.get("tangent at")
+        if at is None:
+            at = derived["tangent at"] = {}
+        tangent = at.get(sample)  # type: ignore[attr-defined]
+        if tangent is None:
+            tangent = at[sample] = unit_tangent(self.samples_m, sample)  # type: ignore[index]
+            tangent.flags.writeable = False
+        return tangent  # type: ignore[return-value]
 
 
 def unit_tangents(samples_m: np.ndarray) -> np.ndarray:

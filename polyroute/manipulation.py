@@ -18,7 +18,7 @@ import bisect
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -197,7 +197,7 @@ def _cable_point(config: Configuration, sample: int) -> CablePoint:
     return CablePoint(
         config.samples_m[sample],
         float(config.arc_length_m[sample]),
-        config.tangents[sample],
+        config.tangent_at(sample),
         sample,
         int(config.sample_vertices[sample]),
     )
@@ -228,12 +228,10 @@ def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray
     counted: fingers closing around a cable lying on them do not reach down into them. ``inf``
     where no piece counts.
     """
-    from polyroute import halfspace_kernels
-
     planes, counts, tops = _piece_planes(graph)
     points = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 3))
     out = np.empty(len(points))
-    halfspace_kernels.clearance(points, planes, counts, tops, _TOP_BELOW_M, out)
+    _kernels().clearance(points, planes, counts, tops, _TOP_BELOW_M, out)
     return out
 
 
@@ -250,35 +248,36 @@ class _RoomySearch:
         vertices: np.ndarray,
         vertex_ok: np.ndarray | None,
     ) -> None:
-        from polyroute import halfspace_kernels
-
-        self.planes, self.counts, self.tops = _piece_planes(graph)
-        self.samples_m = np.ascontiguousarray(samples_m, dtype=float)
-        self.vertices = np.ascontiguousarray(vertices, dtype=np.int64)
-        self.vertex_ok = (
-            np.ones(len(graph.cells) + 1, dtype=bool) if vertex_ok is None else vertex_ok
+        samples_m = np.ascontiguousarray(samples_m, dtype=float)
+        if vertex_ok is None:
+            vertex_ok = np.ones(len(graph.cells) + 1, dtype=bool)
+        #: clearance of each sample, NaN until computed
+        self.known = np.full(len(samples_m), np.nan)
+        self._kernel = _kernels().nearest_roomy
+        self._head = (
+            samples_m,
+            np.ascontiguousarray(vertices, dtype=np.int64),
+            vertex_ok,
+            self.known,
         )
-        self.known = np.empty(len(self.samples_m))
-        self.known.fill(np.nan)
-        self._kernel = halfspace_kernels.nearest_roomy
+        self._tail = (*_piece_planes(graph), _TOP_BELOW_M)
 
     def nearest(self, lo: int, hi: int, target: int, enough_m: float) -> tuple[int, bool]:
         """See :func:`polyroute.halfspace_kernels.nearest_roomy`."""
-        k, roomy = self._kernel(
-            self.samples_m,
-            self.vertices,
-            self.vertex_ok,
-            self.known,
-            lo,
-            hi,
-            target,
-            enough_m,
-            self.planes,
-            self.counts,
-            self.tops,
-            _TOP_BELOW_M,
-        )
-        return int(k), bool(roomy)
+        return self._kernel(*self._head, lo, hi, target, enough_m, *self._tail)
+
+
+_KERNELS: Any = None
+
+
+def _kernels() -> Any:
+    """:mod:`polyroute.halfspace_kernels`, imported (with numba) on the first call."""
+    global _KERNELS
+    if _KERNELS is None:
+        from polyroute import halfspace_kernels
+
+        _KERNELS = halfspace_kernels
+    return _KERNELS
 
 
 class _Graspable:

@@ -356,9 +356,13 @@ def test_cached_tangents_equal_the_tangent_function(points):
 
 def test_configuration_tangents_are_computed_once(nist):
     config = encode(np.array([[-0.05, -0.18, R], [0.05, -0.18, R], [0.08, -0.1, R]]), nist.graph)
-    assert config.tangent_at(3) is not config.tangent_at(3)  # views of one cached array
-    assert config.tangent_at(3).base is config.tangents
+    one = config.tangent_at(3)  # computed alone, kept, read-only
+    assert one is config.tangent_at(3) and not one.flags.writeable
+    assert np.array_equal(one, config.tangents[3])
+    assert config.tangent_at(4).base is config.tangents  # once all are known, views of them
     assert np.allclose(np.linalg.norm(config.tangents, axis=1), 1.0)
+    with pytest.raises(ValueError):
+        one[0] = 2.0
 
 
 @pytest.mark.parametrize("name", ["nist_board", "two_level"])

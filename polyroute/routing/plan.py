@@ -434,8 +434,12 @@ def _validated(
         else:
             _check_known(graph, cur, "current")
             _check_known(graph, gol, "goal")
-        if graph.tunnel_vertices:
-            tunnel_set = tunnel_set | frozenset(graph.tunnel_vertices)
+        graph_tunnels = graph.tunnel_vertices
+        if graph_tunnels:
+            if not tunnel_set and type(graph_tunnels) is frozenset:
+                tunnel_set = graph_tunnels  # the same set each call (kernels keep its sort)
+            else:
+                tunnel_set = tunnel_set | frozenset(graph_tunnels)
     return cur, gol, tunnel_set, limit
 
 
