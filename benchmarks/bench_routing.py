@@ -24,7 +24,9 @@ Columns, all medians of repeated ``time.perf_counter_ns`` runs, in microseconds:
   plain equality: not our cost model, the practical limit for the unit case).
 * ``peak MB``: ``tracemalloc`` peak of one ``plan_route`` call (numpy arrays included; the
   compiled kernels' buffers are allocated with numpy, only their O(n + m) rows are not traced).
-* ``before``, ``before/plan``: the ``--baseline`` checkout's ``plan_route`` (only with it).
+* ``paired``, ``before``, ``before/paired``: with ``--baseline`` only, ``plan_route`` of ours
+  and of the baseline checkout timed in alternating blocks of calls in one loop (so both see
+  the same host speed), and their ratio.
 
 The header also gives the one-off cost of the compiled kernels in a fresh process: the first
 ``plan_route`` that needs them imports numba and loads the cached machine code (``cache warm``),
@@ -183,6 +185,35 @@ def median_us(fn, budget_s: float, max_reps: int) -> float:
     return statistics.median(times) / 1000.0
 
 
+def median_pair_us(fn, fn_before, budget_s: float, max_reps: int, before) -> tuple[float, float]:
+    """:func:`median_us` of ``fn`` and of ``fn_before`` (run with ``before`` active), interleaved.
+
+    The two alternate in blocks of :data:`PAIR_BLOCK` calls in one loop (the first call of each
+    block, after the switch of packages, is not counted), so both see the same host speed: it
+    drifts within seconds here, and two separate timing windows give unfair ratios.
+    """
+    times: list[int] = []
+    times_before: list[int] = []
+    deadline = time.perf_counter() + budget_s
+
+    def block(run, out: list[int]) -> None:
+        run()
+        for _ in range(PAIR_BLOCK):
+            t0 = time.perf_counter_ns()
+            run()
+            out.append(time.perf_counter_ns() - t0)
+
+    while len(times) < max_reps and (len(times) < 3 * PAIR_BLOCK or time.perf_counter() < deadline):
+        block(fn, times)
+        with active(before):
+            block(fn_before, times_before)
+    return statistics.median(times) / 1000.0, statistics.median(times_before) / 1000.0
+
+
+#: Calls per block of :func:`median_pair_us`.
+PAIR_BLOCK = 20
+
+
 def peak_mb(fn) -> float:
     tracemalloc.start()
     fn()
@@ -235,7 +266,7 @@ def main() -> None:
         f"{'plan/rf':>8} {'peak MB':>8}"
     )
     if before is not None:
-        header += f" {'before':>9} {'before/plan':>11}"
+        header += f" {'paired':>9} {'before':>9} {'before/paired':>11}"
     print(header)
     print("-" * len(header))
     rng = random.Random(20240611)
@@ -276,8 +307,10 @@ def main() -> None:
                     ours_key = plan_key(run_plan())
                     with active(before):  # its lazily imported kernels are its own
                         assert plan_key(run_before()) == ours_key, (n, kind)
-                        t_before = median_us(run_before, budget, reps)
-                    line += f" {fmt(t_before):>9} {fmt(t_before / t_plan):>11}"
+                    t_pair, t_before = median_pair_us(
+                        run_plan, run_before, 2 * budget, reps, before
+                    )
+                    line += f" {fmt(t_pair):>9} {fmt(t_before):>9} {fmt(t_before / t_pair):>11}"
                 print(line, flush=True)
     print("naive is skipped above n = 1000 (it would take minutes); rapidfuzz times two editops")
     print("calls (goal and reversed goal) with plain equality and unit costs.")

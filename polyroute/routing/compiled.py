@@ -38,7 +38,10 @@ _BOUND_EVERY = 4
 
 _I64 = "int64[::1]"
 _MATCH_SIGNATURE = f"boolean({_I64}, int64, {_I64}, int64)"
-_FILL_SIGNATURE = f"int64({_I64}, {_I64}, {_I64}, {_I64}, uint8[:, ::1], boolean, int64)"
+_FILL_SIGNATURE = (
+    f"int64({_I64}, {_I64}, {_I64}, {_I64}, uint8[:, ::1], boolean, int64, int64[:, ::1], "
+    "uint8[::1])"
+)
 _SOLVE_SIGNATURE = (
     f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[:, ::1], int64[:, ::1])"
 )
@@ -90,6 +93,8 @@ def fill(
     dirs: np.ndarray,
     store: bool,
     bound: int,
+    work: np.ndarray,
+    choice: np.ndarray,
 ) -> int:
     """Fill the DP row by row; return ``D[n][m]``, or ``-1`` once it cannot be below ``bound``.
 
@@ -108,14 +113,18 @@ def fill(
         dirs: ``(n, m)`` backtrace choices, written when ``store``.
         store: write ``dirs``.
         bound: give up when the cost cannot be below it; ``-1`` for no bound.
+        work: ``(4, m + 1)`` scratch (two rows, the row's best candidates, the insert prefix).
+        choice: ``(m,)`` scratch for the row's choices.
     """
     n = cur.shape[0]
     m = goal.shape[0]
-    prev = np.zeros(m + 1, dtype=np.int64)
-    row = np.zeros(m + 1, dtype=np.int64)
-    best = np.empty(m, dtype=np.int64)  # min(diagonal, up) of the row being filled
-    choice = np.empty(m, dtype=np.uint8)
-    prefix = np.zeros(m + 1, dtype=np.int64)
+    prev = work[0]
+    row = work[1]
+    best = work[2]  # min(diagonal, up) of the row being filled (first m entries)
+    prefix = work[3]
+    prev[:] = 0
+    row[:] = 0
+    prefix[0] = 0
     for j in range(m):
         prefix[j + 1] = prefix[j] + ins[j]
     total_rem = 0
@@ -207,18 +216,20 @@ def solve(
     goal = data[n : n + m]
     rem = data[n + m : 2 * n + m]
     ins = data[2 * n + m : 2 * n + 2 * m]
-    cost = fill(cur, goal, rem, ins, dirs, backtrace, -1)
+    work = np.empty((4, m + 1), dtype=np.int64)
+    choice = np.empty(m, dtype=np.uint8)
+    cost = fill(cur, goal, rem, ins, dirs, backtrace, -1, work, choice)
     rev = 0
     if not directed:
         goal_r = goal[::-1].copy()
         ins_r = ins[::-1].copy()
-        cost_r = fill(cur, goal_r, rem, ins_r, dirs, False, cost)
+        cost_r = fill(cur, goal_r, rem, ins_r, dirs, False, cost, work, choice)
         if cost_r >= 0:
             cost = cost_r
             rev = 1
             goal, ins = goal_r, ins_r
             if backtrace:
-                fill(cur, goal, rem, ins, dirs, True, -1)
+                fill(cur, goal, rem, ins, dirs, True, -1, work, choice)
     k = n + m
     if not backtrace:
         return cost, rev, k
