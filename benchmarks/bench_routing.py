@@ -23,7 +23,9 @@ Columns, all medians of repeated ``time.perf_counter_ns`` runs, in microseconds:
 * ``rapidfuzz``: ``rapidfuzz.distance.Levenshtein.editops`` on both directions (unit costs,
   plain equality: not our cost model, the practical limit for the unit case).
 * ``peak MB``: ``tracemalloc`` peak of one ``plan_route`` call (numpy arrays included; the
-  compiled kernels' buffers are allocated with numpy, only their O(n + m) rows are not traced).
+  compiled kernels' scratch is allocated with numpy, only their O(n + m) rows are not traced;
+  a scratch of at most ``polyroute.routing.dp.SCRATCH_KEEP_BYTES`` is the thread's kept buffer,
+  allocated by an earlier call, so small plans show 0.0).
 * ``paired``, ``before``, ``before/paired``: with ``--baseline`` only, ``plan_route`` of ours
   and of the baseline checkout timed in alternating blocks of calls in one loop (so both see
   the same host speed), and their ratio.
