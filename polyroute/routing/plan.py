@@ -385,6 +385,33 @@ def _sequence(value: Any, name: str) -> tuple[int, ...]:
     return as_vertex_sequence(vertices, name=name)
 
 
+def _sequences(current: Any, goal: Any) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """``_sequence`` of both, with one pass over both for the common case (lists or tuples)."""
+    kind_c, kind_g = type(current), type(goal)
+    if (kind_c is tuple or kind_c is list) and (kind_g is tuple or kind_g is list):
+        both = [*current, *goal]
+        if not both or (set(map(type, both)) == _INT_ONLY and min(both) >= OUTSIDE):
+            return (
+                current if kind_c is tuple else tuple(current),
+                goal if kind_g is tuple else tuple(goal),
+            )
+    return _sequence(current, "current"), _sequence(goal, "goal")
+
+
+#: The last tunnel frozenset found to hold plain ints (a loop plans with one set).
+_PLAIN_TUNNELS: list[frozenset[int] | None] = [None]
+
+
+def _plain_tunnels(tunnels: frozenset[int]) -> bool:
+    """:func:`_plain_ints` of a frozenset, remembered for the last one (it cannot change)."""
+    if tunnels is _PLAIN_TUNNELS[0]:
+        return True
+    if _plain_ints(tunnels):
+        _PLAIN_TUNNELS[0] = tunnels
+        return True
+    return False
+
+
 def _reduced(sequence: tuple[int, ...]) -> tuple[int, ...]:
     """``reduce_slack(sequence)``, skipping the work when there is no repeat and no ``x y x``."""
     if all(map(ne, sequence, sequence[1:])) and all(map(ne, sequence, sequence[2:])):
@@ -414,11 +441,10 @@ def _validated(
     checks it, by :func:`_checked` or a compiled kernel's screen), else no limit: the vertices
     of another graph are checked here.
     """
-    cur = _sequence(current, "current")
-    gol = _sequence(goal, "goal")
+    cur, gol = _sequences(current, goal)
     if isinstance(tunnels, int):
         tunnels = (tunnels,)
-    if type(tunnels) is frozenset and _plain_ints(tunnels):
+    if type(tunnels) is frozenset and _plain_tunnels(tunnels):
         tunnel_set = tunnels
     elif tunnels == ():
         tunnel_set = _NO_TUNNELS
