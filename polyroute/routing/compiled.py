@@ -204,7 +204,9 @@ def solve(
         directed: use the goal as given only; else also the reversed goal, which wins only when
             strictly cheaper.
         backtrace: also return the backtrace (else ``dirs`` and ``out`` are not touched).
-        dirs: ``(n, m)`` scratch for the backtrace choices.
+        dirs: ``(n, m)`` scratch for the backtrace choices, or ``(2 n, m)``: then the reversed
+            goal keeps its choices in the lower half as it is filled, and a reversed goal that
+            wins is not filled a second time.
         out: ``(n + m, 4)`` output rows ``(op, i, j, cost)``, ``-1`` for a missing ``i`` or
             ``j``; ``op`` is :data:`KEEP`, :data:`REPLACE`, :data:`REMOVE` or :data:`INSERT`.
 
@@ -218,17 +220,21 @@ def solve(
     ins = data[2 * n + m : 2 * n + 2 * m]
     work = np.empty((4, m + 1), dtype=np.int64)
     choice = np.empty(m, dtype=np.uint8)
-    cost = fill(cur, goal, rem, ins, dirs, backtrace, -1, work, choice)
+    both = backtrace and n > 0 and dirs.shape[0] == 2 * n
+    cost = fill(cur, goal, rem, ins, dirs[:n], backtrace, -1, work, choice)
     rev = 0
     if not directed:
         goal_r = goal[::-1].copy()
         ins_r = ins[::-1].copy()
-        cost_r = fill(cur, goal_r, rem, ins_r, dirs, False, cost, work, choice)
+        dirs_r = dirs[n:] if both else dirs[:n]
+        cost_r = fill(cur, goal_r, rem, ins_r, dirs_r, both, cost, work, choice)
         if cost_r >= 0:
             cost = cost_r
             rev = 1
             goal, ins = goal_r, ins_r
-            if backtrace:
+            if both:
+                dirs = dirs_r  # complete: a fill that wins never stops at the bound
+            elif backtrace:
                 fill(cur, goal, rem, ins, dirs, True, -1, work, choice)
     k = n + m
     if not backtrace:
@@ -291,6 +297,11 @@ def element_cost(vertex: int, k: int, length: int, tunnels: np.ndarray) -> int:
     return 1
 
 
+#: Up to this many DP cells the tunnel-cost plan keeps the choices of both orientations (two
+#: bytes a cell), so a reversed goal that wins is not filled again; above, one byte a cell.
+BOTH_ORIENTATIONS_MAX_CELLS = 1 << 18
+
+
 @njit(_TUNNELS_SIGNATURE, cache=True, nogil=True)
 def solve_tunnels(
     data: np.ndarray,
@@ -314,7 +325,10 @@ def solve_tunnels(
     reason = screen(data, n, m, limit, check_slack)
     if reason:
         return -reason, 0, n + m
-    dirs = scratch[: n * m if backtrace else 0].reshape((n, m) if backtrace else (0, 0))
+    rows = 0  # of the choices: one set per orientation while small (tunnel_scratch_bytes)
+    if backtrace:
+        rows = 2 * n if n * m <= BOTH_ORIENTATIONS_MAX_CELLS else n
+    dirs = scratch[: rows * m].reshape((rows, m))
     tunnels = data[n + m :]
     full = np.empty(2 * (n + m), dtype=np.int64)
     full[: n + m] = data[: n + m]
@@ -440,8 +454,10 @@ def prefix_count(words: np.ndarray, k: int) -> int:
 
 
 def tunnel_scratch_bytes(n: int, m: int, backtrace: bool) -> int:
-    """Bytes of ``scratch`` :func:`solve_tunnels` needs: one choice per DP cell."""
-    return n * m if backtrace else 0
+    """Bytes of ``scratch`` :func:`solve_tunnels` needs: one or two choices per DP cell."""
+    if not backtrace:
+        return 0
+    return 2 * n * m if n * m <= BOTH_ORIENTATIONS_MAX_CELLS else n * m
 
 
 def unit_scratch_bytes(n: int, m: int, backtrace: bool) -> int:
