@@ -5,14 +5,19 @@ example from ``git archive <commit> polyroute | tar -x -C DIR``). Its modules ar
 the name ``polyroute`` and then taken out of ``sys.modules`` again, so that ours stay the
 ``polyroute`` of this process; their functions keep their own module globals. A checkout imports
 some modules lazily, inside functions (``from polyroute.routing import compiled``): run it inside
-:func:`active`, or it gets ours.
+:func:`active`, or it gets ours. A benchmark with a baseline calls :func:`compile_both_here`
+first (numba kernels of two checkouts must be compiled in one process).
 """
 
 from __future__ import annotations
 
 import contextlib
 import importlib
+import os
+import shutil
+import subprocess
 import sys
+import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import SimpleNamespace
@@ -69,3 +74,27 @@ def active(pkg: SimpleNamespace) -> Iterator[None]:
         for k in pkg.sys_modules:
             del sys.modules[k]
         sys.modules.update(ours)
+
+
+_FRESH_FLAG = "POLYROUTE_BENCH_ONE_NUMBA_PROCESS"
+
+
+def compile_both_here() -> None:
+    """Run this benchmark again in a child process with an empty numba cache, and exit with it.
+
+    numba names a compiled function's environment (its constants) after the module, the
+    function, its types and a counter of the process that compiled it. Two checkouts' kernels
+    loaded from caches made by different processes can get the same name, and then one runs
+    with the other's constants (``SystemError: ... returned a result with an exception set``).
+    Compiled in one process, the counter tells them apart; that costs the compile time of both
+    (about a minute). The child's cache is removed afterwards. In the child: no change.
+    """
+    if os.environ.get(_FRESH_FLAG) == "1":
+        return
+    cache = tempfile.mkdtemp(prefix="polyroute-bench-numba-")
+    try:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, **{_FRESH_FLAG: "1"})
+        code = subprocess.call([sys.executable, *sys.argv], env=env)
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    raise SystemExit(code)

@@ -4,7 +4,9 @@ Run: ``python benchmarks/bench_encoding.py`` (about a minute). With ``--baseline
 directory holding another checkout's ``polyroute`` package, e.g. from
 ``git archive <commit> polyroute | tar -x -C DIR``) that version is timed in the same run,
 interleaved call by call with ours, on its own decomposition of the same scene, and its
-configurations are checked to be the same as ours.
+configurations are checked to be the same as ours. Both checkouts' numba kernels are then
+compiled in one child process with an empty cache (about a minute more; see
+``baseline.compile_both_here``).
 
 Cables are random walks through the bundled board's graph realised as polylines, resampled to
 the stated number of input points; the encoder's own resampling step is set so that it keeps
@@ -40,7 +42,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from baseline import active, load_checkout  # noqa: E402
+from baseline import active, compile_both_here, load_checkout  # noqa: E402
 from machine import describe, host_speed_us  # noqa: E402
 
 from polyroute.routing import plan_route  # noqa: E402
@@ -217,6 +219,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", metavar="DIR", help="time this checkout's encoder too")
     args = parser.parse_args()
+    if args.baseline:
+        compile_both_here()  # the two checkouts' kernels, compiled in one process
     print(describe())
     ours_pkg = load(None)
     before_pkg = load(args.baseline) if args.baseline else None

@@ -3,7 +3,8 @@
 Run ``python benchmarks/bench_routing.py`` (about two minutes) or ``--quick`` (seconds). With
 ``--baseline DIR`` (a directory holding another checkout's ``polyroute`` package, e.g. from
 ``git archive <commit> polyroute | tar -x -C DIR``) that version's ``plan_route`` is timed in the
-same run, row by row, and its plans are checked to be identical.
+same run, row by row, and its plans are checked to be identical (both checkouts' numba kernels
+are then compiled in one child process with an empty cache, see ``baseline.compile_both_here``).
 
 Inputs: slack-free sequences of cells ``0..63`` framed by ``-1`` (outside), ``n = m``. "near":
 the goal is the current with a quarter of its elements replaced (the usual closed-loop case),
@@ -57,7 +58,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from baseline import active, load_checkout  # noqa: E402
+from baseline import active, compile_both_here, load_checkout  # noqa: E402
 from machine import host_speed_us  # noqa: E402
 
 from polyroute.routing import edit_distance, is_unit_cost, plan_route  # noqa: E402
@@ -235,6 +236,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="small sizes, short budgets")
     parser.add_argument("--baseline", metavar="DIR", help="time this checkout's plan_route too")
     args = parser.parse_args()
+    if args.baseline:
+        compile_both_here()  # the two checkouts' kernels, compiled in one process
     before = load_baseline(args.baseline) if args.baseline else None
     sizes = (10, 20, 50, 100) if args.quick else (10, 20, 50, 100, 1000, 5000)
     budget = 0.1 if args.quick else 0.6
