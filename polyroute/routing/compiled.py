@@ -114,7 +114,7 @@ def fill(
         store: write ``dirs``.
         bound: give up when the cost cannot be below it; ``-1`` for no bound.
         work: ``(4, m + 1)`` scratch (two rows, the row's best candidates, the insert prefix).
-        choice: ``(m,)`` scratch for the row's choices.
+        choice: ``(m,)`` scratch for the row's choices when they are not stored.
     """
     n = cur.shape[0]
     m = goal.shape[0]
@@ -122,16 +122,19 @@ def fill(
     row = work[1]
     best = work[2]  # min(diagonal, up) of the row being filled (first m entries)
     prefix = work[3]
-    prev[:] = 0
-    row[:] = 0
+    for j in range(m + 1):
+        prev[j] = 0
     prefix[0] = 0
     for j in range(m):
         prefix[j + 1] = prefix[j] + ins[j]
+    # the choices go straight into their row of dirs when stored (no copy per row)
+    chosen = dirs.reshape(-1) if store else choice
     total_rem = 0
     for i in range(n):
         ci = cur[i]
         di = rem[i]
         total_rem += di
+        at = i * m if store else 0
         # Two passes per row: the diagonal and up candidates depend on the row above only (a
         # branch-free loop LLVM can vectorise, except for an outside row, which needs the
         # outside rule); then the left neighbour, a running minimum. Same choices, same ties.
@@ -148,7 +151,7 @@ def fill(
                     diag = up
                     d = REMOVE
                 best[j] = diag
-                choice[j] = d
+                chosen[at + j] = d
         else:
             for j in range(m):
                 match = goal[j] == ci
@@ -156,17 +159,16 @@ def fill(
                 up = prev[j + 1]
                 lower = up < diag
                 best[j] = up if lower else diag
-                choice[j] = REMOVE if lower else (KEEP if match else REPLACE)
+                chosen[at + j] = REMOVE if lower else (KEEP if match else REPLACE)
         x = 0
+        row[0] = 0
         for j in range(m):
             t = best[j]
             if x < t:
-                choice[j] = INSERT
+                chosen[at + j] = INSERT
             else:
                 x = t
             row[j + 1] = x
-        if store:
-            dirs[i, :] = choice
         prev, row = row, prev
         if bound >= 0 and i % _BOUND_EVERY == _BOUND_EVERY - 1:
             # Every path from row i + 1 still needs |(n - i - 1) - (m - j)| indels of cost >= 1.
