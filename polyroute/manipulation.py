@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import bisect
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -26,6 +26,7 @@ from polyroute.cables import portal_point
 from polyroute.encoding import Configuration, EncodeOptions, encode, unit_tangents
 from polyroute.errors import ManipulationError
 from polyroute.graph import SpatialGraph
+from polyroute.lazy import lazy_module
 from polyroute.routing import EditAction, EditPlan, plan_route
 from polyroute.sequences import OUTSIDE
 
@@ -267,17 +268,8 @@ class _RoomySearch:
         return self._kernel(*self._head, lo, hi, target, enough_m, *self._tail)
 
 
-_KERNELS: Any = None
-
-
-def _kernels() -> Any:
-    """:mod:`polyroute.halfspace_kernels`, imported (with numba) on the first call."""
-    global _KERNELS
-    if _KERNELS is None:
-        from polyroute import halfspace_kernels
-
-        _KERNELS = halfspace_kernels
-    return _KERNELS
+#: :mod:`polyroute.halfspace_kernels`, imported (with numba) on the first call.
+_kernels: Callable[[], Any] = lazy_module("polyroute.halfspace_kernels")
 
 
 class _Graspable:

@@ -32,11 +32,13 @@ the final cost cannot be below ``bound``: every path through row ``i`` at column
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from operator import add
 from typing import Any
 
 import numpy as np
 
+from polyroute.lazy import lazy_module
 from polyroute.routing.cost import Problem, outside_matches
 from polyroute.sequences import OUTSIDE
 
@@ -362,17 +364,8 @@ def compiled_tunnel_plan(
     return cost, bool(rev), _backtrace(current, goal, rev, out[start:], backtrace, record)
 
 
-_COMPILED: Any = None
-
-
-def _compiled() -> Any:
-    """:mod:`polyroute.routing.compiled`, imported (with numba) on the first call."""
-    global _COMPILED
-    if _COMPILED is None:
-        from polyroute.routing import compiled
-
-        _COMPILED = compiled
-    return _COMPILED
+#: :mod:`polyroute.routing.compiled`, imported (with numba) on the first call.
+_compiled: Callable[[], Any] = lazy_module("polyroute.routing.compiled")
 
 
 _LAST_TUNNELS: tuple[Any, tuple[int, ...]] = (None, ())
