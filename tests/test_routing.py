@@ -552,3 +552,12 @@ def test_plans_made_in_threads_equal_plans_made_one_at_a_time(monkeypatch, keep_
         for _ in range(3):
             got = [(p.cost, p.reversed, list(map(tuple, p.actions))) for p in pool.map(plan, cases)]
             assert got == [(c, r, [tuple(s) for s in steps]) for c, r, steps in expected]
+
+
+def test_kernel_scratch_is_aligned_for_words_and_kept_only_when_small():
+    small = dp._scratch(100)
+    assert small.dtype == np.uint8 and small.shape[0] >= 100 and small.ctypes.data % 8 == 0
+    assert dp._scratch(50) is small  # the thread's kept buffer
+    big = dp._scratch(dp.SCRATCH_KEEP_BYTES + 3)
+    assert big.shape[0] == dp.SCRATCH_KEEP_BYTES + 3 and big.ctypes.data % 8 == 0
+    assert dp._scratch(100) is small  # a large plan's buffer is its own

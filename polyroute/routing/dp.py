@@ -404,9 +404,14 @@ def _scratch(nbytes: int) -> np.ndarray:
     if buf is not None and buf.shape[0] >= nbytes:
         return buf
     if nbytes > SCRATCH_KEEP_BYTES:
-        return np.empty(nbytes, dtype=np.uint8)
-    buf = _SCRATCH.buf = np.empty(max(nbytes, 4096), dtype=np.uint8)
+        return _aligned_bytes(nbytes)
+    buf = _SCRATCH.buf = _aligned_bytes(max(nbytes, 4096))
     return buf
+
+
+def _aligned_bytes(nbytes: int) -> np.ndarray:
+    """``nbytes`` uninitialised bytes starting at an 8-byte boundary (they hold 64-bit words)."""
+    return np.empty((nbytes + 7) // 8, dtype=np.uint64).view(np.uint8)[:nbytes]
 
 
 def _general_buffers(n: int, m: int, backtrace: bool) -> tuple[np.ndarray, np.ndarray]:
