@@ -35,9 +35,6 @@ _F3 = "float64[:, :, ::1]"
 _F1 = "float64[::1]"
 _I1 = "int64[::1]"
 _VALUE_SIGNATURE = f"float64({_F3}, {_I1}, int64, float64, float64, float64, float64)"
-_SPLIT_SIGNATURE = (
-    f"UniTuple(float64, 2)({_F3}, {_I1}, boolean[:, ::1], int64, float64, float64, float64)"
-)
 _TO_VOLUME_SIGNATURE = (
     f"Tuple((int64, float64, float64, float64))(float64, float64, float64, {_F2}, {_F2}, "
     f"{_F1}, {_F1}, float64, float64)"
@@ -46,10 +43,6 @@ _PREPARE_SIGNATURE = f"int64({_F2}, {_F2}, {_F2}, {_F1}, {_F1}, float64, float64
 _GRID_BEST_SIGNATURE = (
     f"Tuple((int64, float64))(float64, float64, float64, {_F1}, {_F1}, {_I1}, int32[:, ::1], "
     f"{_F3}, {_I1})"
-)
-_VOXEL_SIGNATURE = f"int64(float64, float64, float64, {_F1}, {_F1}, {_I1})"
-_VOXEL_BEST_SIGNATURE = (
-    f"Tuple((int64, float64))(int64, float64, float64, float64, int32[:, ::1], {_F3}, {_I1})"
 )
 _GRID_SIGNATURE = (
     f"void({_F2}, int8[::1], {_F1}, {_F1}, {_I1}, int32[:, ::1], {_F3}, {_I1}, {_I1}, {_F1})"
@@ -87,27 +80,6 @@ def halfspace_value(
             if value > stop:
                 return value
     return value
-
-
-@njit(_SPLIT_SIGNATURE, cache=True, nogil=True, inline="always")
-def halfspace_value_split(
-    planes: np.ndarray, counts: np.ndarray, flat: np.ndarray, k: int, x: float, y: float, z: float
-) -> tuple[float, float]:
-    """:func:`halfspace_value` of polytope ``k`` over its side planes and its flat planes apart.
-
-    ``flat[k, h]`` marks the planes parallel to the board (their value does not change when a
-    point slides along the board); the half-space value is the larger of the two.
-    """
-    side = -np.inf
-    level = -np.inf
-    for h in range(counts[k]):
-        v = planes[k, h, 0] * x + planes[k, h, 1] * y + planes[k, h, 2] * z + planes[k, h, 3]
-        if flat[k, h]:
-            if v > level:
-                level = v
-        elif v > side:
-            side = v
-    return side, level
 
 
 @njit(_TO_VOLUME_SIGNATURE, cache=True, nogil=True, inline="always")
@@ -183,41 +155,6 @@ def prepare_points(
     return first_below
 
 
-@njit(_VOXEL_SIGNATURE, cache=True, nogil=True, inline="always")
-def voxel_index(
-    x: float, y: float, z: float, grid_lo: np.ndarray, voxel_m: np.ndarray, dims: np.ndarray
-) -> int:
-    """Flat index of the grid voxel holding ``(x, y, z)`` (clamped into the grid)."""
-    ix = min(max(int(np.floor((x - grid_lo[0]) / voxel_m[0])), 0), dims[0] - 1)
-    iy = min(max(int(np.floor((y - grid_lo[1]) / voxel_m[1])), 0), dims[1] - 1)
-    iz = min(max(int(np.floor((z - grid_lo[2]) / voxel_m[2])), 0), dims[2] - 1)
-    return (ix * dims[1] + iy) * dims[2] + iz
-
-
-@njit(_VOXEL_BEST_SIGNATURE, cache=True, nogil=True, inline="always")
-def voxel_best(
-    flat: int,
-    x: float,
-    y: float,
-    z: float,
-    table: np.ndarray,
-    planes: np.ndarray,
-    counts: np.ndarray,
-) -> tuple[int, float]:
-    """:func:`grid_best` in the voxel of flat index ``flat`` (where the point lies)."""
-    best = -1
-    best_value = np.inf
-    for t in range(table.shape[1]):
-        k = table[flat, t]
-        if k < 0:
-            break
-        v = halfspace_value(planes, counts, k, x, y, z, best_value)
-        if v < best_value:  # candidates come in increasing order: ties keep the earlier
-            best = k
-            best_value = v
-    return best, best_value
-
-
 @njit(_GRID_BEST_SIGNATURE, cache=True, nogil=True, inline="always")
 def grid_best(
     x: float,
@@ -235,7 +172,21 @@ def grid_best(
     ``table[voxel]`` lists the voxel's candidate cells in increasing order (``-1`` padded); a
     tie goes to the smaller cell index. ``(-1, inf)`` when the voxel has no candidate.
     """
-    return voxel_best(voxel_index(x, y, z, grid_lo, voxel_m, dims), x, y, z, table, planes, counts)
+    ix = min(max(int(np.floor((x - grid_lo[0]) / voxel_m[0])), 0), dims[0] - 1)
+    iy = min(max(int(np.floor((y - grid_lo[1]) / voxel_m[1])), 0), dims[1] - 1)
+    iz = min(max(int(np.floor((z - grid_lo[2]) / voxel_m[2])), 0), dims[2] - 1)
+    flat = (ix * dims[1] + iy) * dims[2] + iz
+    best = -1
+    best_value = np.inf
+    for t in range(table.shape[1]):
+        k = table[flat, t]
+        if k < 0:
+            break
+        v = halfspace_value(planes, counts, k, x, y, z, best_value)
+        if v < best_value:  # candidates come in increasing order: ties keep the earlier
+            best = k
+            best_value = v
+    return best, best_value
 
 
 @njit(_GRID_SIGNATURE, cache=True, nogil=True)
@@ -475,11 +426,11 @@ def _locate_rows(
     the cell's values were computed is in the cell without a plane test: the result the plane
     tests would give. In a voxel with several candidates the previous point's cell, when it is
     one of them, is tested first: the others then stop at their first plane above its value
-    (the smallest value wins, the smaller cell on a tie, as in :func:`voxel_best`).
+    (the smallest value wins, the smaller cell on a tie, as in :func:`grid_best`).
 
-    This is the encoder's hottest loop: :func:`to_volume`, :func:`voxel_index` and the plane
-    tests are spelled out here with the transforms and bounds read once (as calls, inlined or
-    not, numba compiles this loop to code about twice as slow).
+    This is the encoder's hottest loop: :func:`to_volume`, the voxel index of :func:`grid_best`
+    and the plane tests are spelled out here with the transforms and bounds read once (as calls,
+    inlined or not, numba compiles this loop to code about twice as slow).
     """
     T_bw, T_wb, lo, hi = volume
     lift_m, below_m, plane_m, lipschitz = limits[0], limits[1], limits[2], limits[3]
@@ -516,7 +467,7 @@ def _locate_rows(
         x = w00 * bx + w01 * by + w02 * bz + w03
         y = w10 * bx + w11 * by + w12 * bz + w13
         z = w20 * bx + w21 * by + w22 * bz + w23
-        # voxel_index
+        # the voxel, as in grid_best
         ix = min(max(int(np.floor((x - gx) / vx)), 0), nx - 1)
         iy = min(max(int(np.floor((y - gy) / vy)), 0), ny - 1)
         iz = min(max(int(np.floor((z - gz) / vz)), 0), nz - 1)
@@ -533,7 +484,7 @@ def _locate_rows(
                     out[p] = only
                     last = only
                     continue
-            # halfspace_value_split
+            # halfspace_value, side planes and flat planes apart
             side = -np.inf
             level = -np.inf
             for h in range(counts[only]):
@@ -558,7 +509,7 @@ def _locate_rows(
             out[p] = only
             last = only
             continue
-        # voxel_best, the previous point's cell first when it is a candidate
+        # grid_best, the previous point's cell first when it is a candidate
         best = -1
         best_value = np.inf
         if last >= 0:
