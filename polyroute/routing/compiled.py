@@ -46,8 +46,8 @@ _SOLVE_SIGNATURE = (
     f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[:, ::1], int64[:, ::1])"
 )
 _TUNNELS_SIGNATURE = (
-    f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[::1], int64[:, ::1], "
-    "int64, boolean)"
+    f"UniTuple(int64, 3)({_I64}, int64, int64, boolean, boolean, uint8[::1], int64, "
+    "int64[:, ::1], int64, boolean)"
 )
 _SCREEN_SIGNATURE = f"int64({_I64}, int64, int64, int64, boolean)"
 _ELEMENT_COST_SIGNATURE = f"int64(int64, int64, int64, {_I64})"
@@ -124,6 +124,7 @@ def fill(
     prefix = work[3]
     for j in range(m + 1):
         prev[j] = 0
+    row[0] = 0  # the border; the rows swap, so both keep a zero there
     prefix[0] = 0
     for j in range(m):
         prefix[j + 1] = prefix[j] + ins[j]
@@ -161,7 +162,6 @@ def fill(
                 best[j] = up if lower else diag
                 chosen[at + j] = REMOVE if lower else (KEEP if match else REPLACE)
         x = 0
-        row[0] = 0
         for j in range(m):
             t = best[j]
             if x < t:
@@ -304,6 +304,13 @@ def element_cost(vertex: int, k: int, length: int, tunnels: np.ndarray) -> int:
 BOTH_ORIENTATIONS_MAX_CELLS = 1 << 18
 
 
+def tunnel_choice_rows(n: int, m: int, backtrace: bool) -> int:
+    """Rows of ``m`` backtrace choices :func:`solve_tunnels` keeps: ``2 n``, ``n`` or none."""
+    if not backtrace:
+        return 0
+    return 2 * n if n * m <= BOTH_ORIENTATIONS_MAX_CELLS else n
+
+
 @njit(_TUNNELS_SIGNATURE, cache=True, nogil=True)
 def solve_tunnels(
     data: np.ndarray,
@@ -312,6 +319,7 @@ def solve_tunnels(
     directed: bool,
     backtrace: bool,
     scratch: np.ndarray,
+    rows: int,
     out: np.ndarray,
     limit: int,
     check_slack: bool,
@@ -319,17 +327,14 @@ def solve_tunnels(
     """:func:`solve` with the element costs computed here from the tunnel vertices.
 
     ``data`` is ``current (n), goal (m), tunnel vertices (sorted)``; the costs are those of
-    :func:`polyroute.routing.cost.element_costs`. ``scratch`` holds at least
-    :func:`tunnel_scratch_bytes` bytes (the backtrace choices are kept there). The sequences are
-    first checked by :func:`screen` with ``limit`` and ``check_slack``; when it finds something
-    the result is ``(-reason, 0, n + m)`` and nothing is solved.
+    :func:`polyroute.routing.cost.element_costs`. The backtrace choices are kept in the first
+    ``rows * m`` bytes of ``scratch``, ``rows`` from :func:`tunnel_choice_rows`. The sequences
+    are first checked by :func:`screen` with ``limit`` and ``check_slack``; when it finds
+    something the result is ``(-reason, 0, n + m)`` and nothing is solved.
     """
     reason = screen(data, n, m, limit, check_slack)
     if reason:
         return -reason, 0, n + m
-    rows = 0  # of the choices: one set per orientation while small (tunnel_scratch_bytes)
-    if backtrace:
-        rows = 2 * n if n * m <= BOTH_ORIENTATIONS_MAX_CELLS else n
     dirs = scratch[: rows * m].reshape((rows, m))
     tunnels = data[n + m :]
     full = np.empty(2 * (n + m), dtype=np.int64)
@@ -453,13 +458,6 @@ def prefix_count(words: np.ndarray, k: int) -> int:
     if k & 63:
         total += popcount(words[full] & ((np.uint64(1) << np.uint64(k & 63)) - np.uint64(1)))
     return total
-
-
-def tunnel_scratch_bytes(n: int, m: int, backtrace: bool) -> int:
-    """Bytes of ``scratch`` :func:`solve_tunnels` needs: one or two choices per DP cell."""
-    if not backtrace:
-        return 0
-    return 2 * n * m if n * m <= BOTH_ORIENTATIONS_MAX_CELLS else n * m
 
 
 def unit_scratch_bytes(n: int, m: int, backtrace: bool) -> int:

@@ -355,10 +355,11 @@ def compiled_tunnel_plan(
     compiled = _compiled()
     n, m = len(current), len(goal)
     data = np.array([*current, *goal, *_sorted_tunnels(tunnels)], dtype=np.int64)
-    scratch = _scratch(compiled.tunnel_scratch_bytes(n, m, backtrace))
+    rows = compiled.tunnel_choice_rows(n, m, backtrace)
+    scratch = _scratch(rows * m)
     out = _out_rows(n, m, backtrace)
     cost, rev, start = compiled.solve_tunnels(
-        data, n, m, directed, backtrace, scratch, out, limit, check_slack
+        data, n, m, directed, backtrace, scratch, rows, out, limit, check_slack
     )
     del scratch
     return cost, bool(rev), _backtrace(current, goal, rev, out[start:], backtrace, record)
