@@ -262,6 +262,8 @@ def encode(
         summary = halfspace_kernels.summarize_walk(vertices, options.reduce_slack)
     else:
         samples, arc, vertices, summary = walk
+    if graph.cells_hold_fixtures:
+        _check_fixtures(samples, arc, graph, locator, options.tol)
     n_collapsed, n_reduced, *packed = summary.tolist()
     starts = packed[n_collapsed + n_reduced :]
     return Configuration(
@@ -275,6 +277,30 @@ def encode(
 
 
 _FLOAT64 = np.dtype(np.float64)
+
+
+def _check_fixtures(
+    samples: np.ndarray,
+    arc: np.ndarray,
+    graph: SpatialGraph,
+    locator: CellLocator,
+    tol: Tolerances,
+) -> None:
+    """Refuse a cable whose samples lie inside a fixture deeper than the perception tolerance.
+
+    Needed where cells hold fixture material (fixtures at cell corners): there a sample inside
+    a fixture still lies in a cell, so location alone does not notice it.
+    """
+    depth, piece = locator.penetration(samples)
+    deep = np.flatnonzero(depth > tol.penetration_m)
+    if len(deep):
+        k = int(deep[np.argmax(depth[deep])])
+        name = graph.fixture_pieces[int(piece[k])][0]
+        raise EncodingError(
+            f"the cable passes through fixture {name!r}: at arc length {arc[k]:.4f} m, "
+            f"{np.round(samples[k], 5).tolist()} m is {depth[k] * 1000:.1f} mm inside it "
+            f"(perception tolerance {tol.penetration_m * 1000:.1f} mm)"
+        )
 
 
 def _plain_points(points: object) -> bool:

@@ -57,6 +57,9 @@ class SpatialGraph:
         fixture_pieces: the convex fixture pieces ``(fixture name, piece)``, world frame.
         T_world_board: pose of the board frame.
         work_bounds_board: (2, 3) work volume in the board frame [m].
+        cells_hold_fixtures: cells may hold fixture material (the ``corners`` backend puts
+            fixtures at cell corners), so encoding checks cable samples against the fixtures
+            themselves.
         derived: lazily built helpers for this graph (cell locators); not part of its value.
     """
 
@@ -67,6 +70,7 @@ class SpatialGraph:
     fixture_pieces: tuple[tuple[str, ConvexCell], ...] = ()
     T_world_board: np.ndarray = field(default_factory=lambda: np.eye(4))
     work_bounds_board: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    cells_hold_fixtures: bool = False
     derived: dict[str, object] = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -182,8 +186,9 @@ def build_graph(
     """
     if isinstance(decomposition, Decomposition):
         cells, pieces = decomposition.cells, decomposition.fixture_pieces
+        hold_fixtures = bool(decomposition.report.get("cells_hold_fixtures", False))
     else:
-        cells, pieces = tuple(decomposition), ()
+        cells, pieces, hold_fixtures = tuple(decomposition), (), False
     if not cells:
         raise GraphError("cannot build a spatial graph from zero cells")
     faces = [_cell_faces(cell, tol.plane_m) for cell in cells]
@@ -207,6 +212,7 @@ def build_graph(
         fixture_pieces=tuple(pieces),
         T_world_board=np.array(scene.T_world_board, dtype=float),
         work_bounds_board=scene.work_bounds_board,
+        cells_hold_fixtures=hold_fixtures,
     )
 
 

@@ -43,6 +43,10 @@ class CellLocator(Protocol):
         """The fixture within ``radius_m`` of ``point_m`` (deepest first), if any."""
         ...
 
+    def penetration(self, points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Depth of each point inside its deepest fixture piece [m] and that piece's index."""
+        ...
+
 
 def _pad_planes(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray]:
     """(C, Hmax, 4) plane array and the number of real planes per cell.
@@ -78,6 +82,12 @@ class _Base:
         self.pieces = graph.fixture_pieces
         self.piece_lo = np.array([p.bounds_m[0] for _, p in self.pieces]).reshape(-1, 3)
         self.piece_hi = np.array([p.bounds_m[1] for _, p in self.pieces]).reshape(-1, 3)
+        h_max = max((len(p.equations) for _, p in self.pieces), default=1)
+        self.piece_planes = np.zeros((len(self.pieces), h_max, 4))
+        self.piece_planes[:, :, 3] = -1.0  # padding: always satisfied
+        for k, (_, p) in enumerate(self.pieces):
+            self.piece_planes[k, : len(p.equations)] = p.equations
+        self.piece_counts = np.array([len(p.equations) for _, p in self.pieces], dtype=np.int64)
 
     # candidates: (point index, cell index) pairs, implemented by each method
     def _candidates(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
@@ -172,19 +182,41 @@ class _Base:
         return nearest
 
     def _penetration(self, pts: np.ndarray) -> tuple[np.ndarray, list[str]]:
-        depth = np.zeros(len(pts))
-        names = [""] * len(pts)
-        for k, (name, piece) in enumerate(self.pieces):
-            inside = np.all((pts >= self.piece_lo[k]) & (pts <= self.piece_hi[k]), axis=1)
-            if not inside.any():
-                continue
-            d = -piece.signed_distance_bound(pts[inside])
-            idx = np.flatnonzero(inside)
-            better = d > depth[idx]
-            depth[idx[better]] = d[better]
-            for i in idx[better]:
-                names[i] = name
+        depth, piece = self.penetration(pts)
+        names = [self.pieces[k][0] if k >= 0 else "" for k in piece.tolist()]
         return depth, names
+
+    def penetration(self, points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """How deep each (N, 3) world point lies inside a fixture piece [m], and which piece.
+
+        Depth is the half-space distance to the piece's nearest face (0 outside every piece);
+        the piece index is ``-1`` outside. Pieces are screened by their bounding boxes first.
+        """
+        pts = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 3))
+        depth = np.zeros(len(pts))
+        piece = np.full(len(pts), -1, dtype=np.int64)
+        if not len(self.pieces) or not len(pts):
+            return depth, piece
+        x, y = pts[:, 0:1], pts[:, 1:2]
+        lo, hi = self.piece_lo, self.piece_hi
+        in_box = (x >= lo[:, 0]) & (x <= hi[:, 0]) & (y >= lo[:, 1]) & (y <= hi[:, 1])
+        p_idx, k_idx = np.nonzero(in_box)
+        if not len(p_idx):
+            return depth, piece
+        best_value = np.full(len(pts), np.inf)
+        self.kernels.deepest_of_pairs(
+            pts,
+            np.ascontiguousarray(p_idx),
+            np.ascontiguousarray(k_idx),
+            self.piece_planes,
+            self.piece_counts,
+            piece,
+            best_value,
+        )
+        inside = best_value < 0
+        depth[inside] = -best_value[inside]
+        piece[~inside] = -1
+        return depth, piece
 
     def _nearest_any(self, point: np.ndarray) -> int:
         vals = (np.einsum("chk,k->ch", self.planes[:, :, :3], point) + self.planes[:, :, 3]).max(1)

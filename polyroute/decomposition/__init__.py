@@ -1,6 +1,6 @@
 """Decomposition stage: the free space of a work cell cut into convex cells.
 
-``decompose(scene, backend=...)`` runs one backend (``layered`` or ``coacd``), caches the result
+``decompose(scene, backend=...)`` runs one backend (``corners``, ``layered`` or ``coacd``), caches the result
 on disk (content-addressed, see :mod:`polyroute.decomposition.cache`) and returns the cells in
 the world frame.
 """
@@ -17,6 +17,8 @@ import trimesh
 
 from polyroute.decomposition import cache as _cache
 from polyroute.decomposition.base import ConvexCell, Decomposition
+from polyroute.decomposition.corners import VERSION as CORNERS_VERSION
+from polyroute.decomposition.corners import CornersOptions, decompose_corners
 from polyroute.decomposition.layered import VERSION as LAYERED_VERSION
 from polyroute.decomposition.layered import LayeredOptions, decompose_layered
 from polyroute.decomposition.pieces import PieceOptions, fixture_pieces
@@ -27,6 +29,7 @@ from polyroute.scene import WorkCell
 __all__ = [
     "BACKENDS",
     "ConvexCell",
+    "CornersOptions",
     "Decomposition",
     "LayeredOptions",
     "PieceOptions",
@@ -34,8 +37,8 @@ __all__ = [
     "free_space_mesh",
 ]
 
-Backend = Literal["layered", "coacd"]
-BACKENDS: tuple[str, ...] = ("layered", "coacd")
+Backend = Literal["corners", "layered", "coacd"]
+BACKENDS: tuple[str, ...] = ("corners", "layered", "coacd")
 
 
 def free_space_mesh(scene: WorkCell) -> trimesh.Trimesh:
@@ -54,7 +57,7 @@ def free_space_mesh(scene: WorkCell) -> trimesh.Trimesh:
 def decompose(
     scene: WorkCell,
     *,
-    backend: Backend = "layered",
+    backend: Backend = "corners",
     options: object | None = None,
     pieces: PieceOptions | None = None,
     cache: bool = True,
@@ -65,7 +68,8 @@ def decompose(
 
     Args:
         scene: the work cell.
-        backend: ``"layered"`` (exact and fast for 2.5-D boards, the default) or ``"coacd"``
+        backend: ``"corners"`` (paper-scale cells with the fixtures at their corners, the
+            default), ``"layered"`` (exact convex columns for 2.5-D boards) or ``"coacd"``
             (CoACD on the free-space mesh, refined until no cell straddles a fixture).
         options: the backend's options dataclass (``LayeredOptions`` or ``CoacdOptions``);
             ``None`` for its defaults.
@@ -107,6 +111,14 @@ def decompose(
 
 
 def _backend(backend: str, options: object | None):  # noqa: ANN202 - internal dispatch
+    if backend == "corners":
+        if options is None:
+            options = CornersOptions()
+        if not isinstance(options, CornersOptions):
+            raise DecompositionError(
+                f"backend 'corners' takes CornersOptions, got {type(options).__name__}"
+            )
+        return decompose_corners, CORNERS_VERSION, options
     if backend == "layered":
         if options is None:
             options = LayeredOptions()

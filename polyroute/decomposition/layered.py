@@ -19,6 +19,7 @@ height range, which only removes free space; the removed volume is reported.
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,7 +145,7 @@ def _regions(
 
     Also returns the volume of the gaps too thin to keep.
     """
-    outlines = [board.exterior] + [f.polygon.exterior for f in footprints]
+    outlines = [board.exterior, *board.interiors] + [f.polygon.exterior for f in footprints]
     noded = shapely.unary_union(outlines)
     faces = [
         face
@@ -218,8 +219,13 @@ def _ccw(points: np.ndarray) -> np.ndarray:
     return points if area2 > 0 else points[::-1]
 
 
-def _hertel_mehlhorn(triangles: list[np.ndarray]) -> list[np.ndarray]:
-    """Greedily merge triangles across the longest diagonals that keep polygons convex."""
+def _hertel_mehlhorn(
+    triangles: list[np.ndarray], *, accept: Callable[[np.ndarray], bool] | None = None
+) -> list[np.ndarray]:
+    """Greedily merge triangles across the longest diagonals that keep polygons convex.
+
+    ``accept(merged_xy)``, when given, must also hold for a merge to be made.
+    """
     index: dict[tuple[float, float], int] = {}
     coords: list[np.ndarray] = []
 
@@ -250,6 +256,8 @@ def _hertel_mehlhorn(triangles: list[np.ndarray]) -> list[np.ndarray]:
             continue
         merged = _splice(polygons[pa], polygons[pb], u, v)
         if not (_convex_at(merged, u, xy) and _convex_at(merged, v, xy)):
+            continue
+        if accept is not None and not accept(xy[merged]):
             continue
         del polygons[pb]
         del owner[(u, v)], owner[(v, u)]

@@ -1,0 +1,451 @@
+"""The ``corners`` backend: paper-scale cells with the fixtures at their corners.
+
+The paper cuts its board into convex polygons whose corners are the components; a post is a
+point, not a 16-gon. This backend does the same in 2.5-D and checks that the result is faithful:
+
+1. Fixture pieces cast footprints (as in the ``layered`` backend). A piece *stands* when it
+   rests on the board or on standing pieces; the others overhang free space (bridge decks,
+   shelves, the upper parts of leaning fixtures). Standing pieces at least
+   ``min_obstacle_height_m`` tall are *obstacles*; their footprints, united, are obstacle
+   components. Lower ones (a clip's base plate) are steps the cable lies on.
+2. The *exact area* is everything under an overhang plus the obstacle components that touch it
+   or the board edge. There the free space is cut exactly, as the ``layered`` backend does it,
+   one convex prism per free height interval (a bridge gives a tunnel cell under its deck and a
+   cell over it).
+3. The *open area* is the rest of the board. Each obstacle component in it shrinks to its
+   skeleton (a point per piece, a segment for elongated pieces, joined inside the component),
+   and the open area is triangulated with the skeletons as vertices and constraints (Shewchuk's
+   Triangle), then triangles are merged into convex polygons. Each polygon is one cell over the
+   whole work height; it may hold fixture material around its corners.
+4. Every open cell is checked: its free part (cell minus obstacles) is connected and has no
+   hole, every two cells share one connected free portal, and every corner away from the board
+   edge lies on an obstacle. These make the reduced cell sequence change exactly when a cable
+   changes which side of an obstacle it passes. An obstacle involved in a failed check moves to
+   the exact area and the open area is cut again.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, Polygon, box
+
+from polyroute.decomposition.base import ConvexCell
+from polyroute.decomposition.layered import (
+    _cell_order,
+    _convex_partition,
+    _footprints,
+    _Footprint,
+    _hertel_mehlhorn,
+    _prism,
+    _regions,
+)
+from polyroute.errors import DecompositionError
+from polyroute.progress import ProgressCallback, no_progress
+from polyroute.scene import WorkCell
+
+VERSION = "1"
+#: Refinement levels of an obstacle: shrunk to its skeleton, to its convex hull, or cut exactly.
+SKELETON, HULL, EXACT = 0, 1, 2
+#: Distance within which two skeleton points are one, and a point lies on a boundary [m].
+_SNAP_M = 1e-7
+
+
+@dataclass(frozen=True)
+class CornersOptions:
+    """Options of the corners backend.
+
+    Attributes:
+        auto_tunnels: mark every cell with a fixture above it as a tunnel (a gripper coming
+            down cannot reach it), not only cells under fixtures flagged ``tunnel = true``.
+        min_obstacle_height_m: standing fixtures lower than this are steps the cable lies
+            on, not sides it passes (a clip's base plate) [m].
+        max_point_aspect: a standing piece whose footprint is longer than this many times its
+            width shrinks to a segment along its length, else to its centre point.
+        floor_tol_m: a piece this close to the board, or to the top of a standing piece,
+            rests on it [m].
+        min_interval_m: free gaps thinner than this are dropped in the exact area [m].
+        approx_grid_m: grid to which footprints of non-prism pieces are snapped outward [m].
+        max_rounds: rounds of moving obstacles to the exact area before giving up.
+    """
+
+    auto_tunnels: bool = True
+    min_obstacle_height_m: float = 0.01
+    max_point_aspect: float = 3.0
+    floor_tol_m: float = 1e-4
+    min_interval_m: float = 1e-4
+    approx_grid_m: float = 2e-4
+    max_rounds: int = 64
+
+
+def decompose_corners(
+    scene: WorkCell,
+    pieces: tuple[tuple[str, ConvexCell], ...],
+    *,
+    options: CornersOptions = CornersOptions(),
+    progress: ProgressCallback = no_progress,
+) -> tuple[list[ConvexCell], dict[str, object]]:
+    """Cut the work volume of ``scene`` into paper-scale convex cells (board frame).
+
+    Returns:
+        ``(cells, report)``: cells in the board frame and a JSON-able report.
+
+    Raises:
+        DecompositionError: no free space, or no faithful partition within ``max_rounds``.
+    """
+    height = scene.work_height_m
+    half_x, half_y = scene.board_size_m[0] / 2, scene.board_size_m[1] / 2
+    board = box(-half_x, -half_y, half_x, half_y)
+    footprints, prism_loss = _footprints(pieces, height, options.approx_grid_m)
+    standing = _standing(footprints, options.floor_tol_m)
+    covered = shapely.union_all(
+        [f.polygon for f, s in zip(footprints, standing, strict=True) if not s]
+    ).intersection(board)
+    tall = [
+        f.polygon
+        for f, s in zip(footprints, standing, strict=True)
+        if s and f.z_hi >= options.min_obstacle_height_m
+    ]
+    components = [
+        c for c in shapely.get_parts(shapely.union_all(tall)) if isinstance(c, Polygon)
+    ] if tall else []
+    # refinement level of each obstacle: its skeleton, its hull, or exact
+    level = {
+        k: EXACT if c.distance(board.exterior) <= _SNAP_M or c.intersects(covered) else SKELETON
+        for k, c in enumerate(components)
+    }
+    progress("corners: open area", 0.1)
+    for rounds in range(1, options.max_rounds + 1):
+        exact = {k for k, v in level.items() if v == EXACT}
+        exact_area = shapely.union_all([covered, *[components[k] for k in sorted(exact)]])
+        open_area = board.difference(exact_area)
+        coarse = [k for k in range(len(components)) if k not in exact]
+        skeletons, bad = _skeletons(components, coarse, level, footprints, standing, options)
+        if not bad:
+            triangles, owners = _triangulate(open_area, skeletons)
+            bad = _violations(triangles, owners, components, coarse)
+        if not bad:
+            break
+        for k in bad:
+            level[k] += 1
+    else:
+        raise DecompositionError(
+            f"no faithful corners partition after {options.max_rounds} rounds; use the "
+            f"'layered' backend for this scene"
+        )
+    progress("corners: convex partition", 0.5)
+    obstacle_union = shapely.union_all([components[k] for k in coarse])
+    skeleton_xy = {tuple(np.round(p, 12)) for k in coarse for p in skeletons[k][0]}
+    polygons = _hertel_mehlhorn(
+        triangles, accept=lambda xy: _faithful_cell(xy, obstacle_union, skeleton_xy)
+    )
+    _check_portals(polygons, obstacle_union)
+    cells = [_prism(p, 0.0, height, False) for p in polygons]
+    exact_cells, dropped_m3 = _exact_cells(exact_area, footprints, height, options)
+    cells.extend(exact_cells)
+    cells.sort(key=_cell_order)
+    cells = [_relabel(c, k) for k, c in enumerate(cells)]
+    progress("corners: cells", 1.0)
+    report = {
+        "cells": len(cells),
+        "open_cells": len(polygons),
+        "exact_cells": len(exact_cells),
+        "tunnel_cells": sum(c.is_tunnel for c in cells),
+        "obstacles": len(components),
+        "obstacles_at_corners": len(coarse),
+        "obstacles_exact": len(exact),
+        "rounds": rounds,
+        "cells_hold_fixtures": True,
+        "prism_approximation_m3": prism_loss,
+        "dropped_thin_gaps_m3": dropped_m3,
+    }
+    return cells, report
+
+
+def _standing(footprints: list[_Footprint], floor_tol_m: float) -> list[bool]:
+    """Which pieces rest on the board or on standing pieces (no free space right under them)."""
+    order = sorted(range(len(footprints)), key=lambda k: footprints[k].z_lo)
+    standing = [False] * len(footprints)
+    for k in order:
+        f = footprints[k]
+        if f.z_lo <= floor_tol_m:
+            standing[k] = True
+            continue
+        support = [
+            footprints[j].polygon
+            for j in order
+            if standing[j] and abs(footprints[j].z_hi - f.z_lo) <= floor_tol_m
+        ]
+        bare = f.polygon.difference(shapely.union_all(support)) if support else f.polygon
+        standing[k] = bare.area <= 1e-6 * f.polygon.area
+    return standing
+
+
+def _skeletons(
+    components: list[Polygon],
+    coarse: list[int],
+    level: dict[int, int],
+    footprints: list[_Footprint],
+    standing: list[bool],
+    options: CornersOptions,
+) -> tuple[dict[int, tuple[list[np.ndarray], list[tuple[int, int]]]], set[int]]:
+    """Points and segments (index pairs into the points) of each coarse component's skeleton.
+
+    At level ``HULL`` the skeleton is the component's convex hull outline. Components whose
+    skeleton would leave the component are returned as bad.
+    """
+    skeletons: dict[int, tuple[list[np.ndarray], list[tuple[int, int]]]] = {}
+    bad: set[int] = set()
+    tree = shapely.STRtree(components) if components else None
+    parts: dict[int, list[Polygon]] = defaultdict(list)
+    for f, s in zip(footprints, standing, strict=True):
+        if not s or f.z_hi < options.min_obstacle_height_m or tree is None:
+            continue
+        for k in tree.query(f.polygon.representative_point(), "within"):
+            # at the hull level only what stands on other pieces keeps its point inside
+            if level[int(k)] == SKELETON or f.z_lo > options.floor_tol_m:
+                parts[int(k)].append(f.polygon)
+    for k in coarse:
+        component = components[k]
+        points: list[np.ndarray] = []
+        segments: list[tuple[int, int]] = []
+        if level[k] == HULL:
+            ring = np.asarray(component.convex_hull.exterior.coords)[:-1]
+            ids = [_add_point(points, p) for p in ring]
+            segments.extend(zip(ids, ids[1:] + ids[:1], strict=True))
+        anchors: list[int] = []
+        for polygon in parts.get(k, []) or ([] if level[k] == HULL else [component]):
+            ends = _piece_skeleton(polygon.intersection(component), options.max_point_aspect)
+            first = _add_point(points, ends[0])
+            if len(ends) == 2:
+                segments.append((first, _add_point(points, ends[1])))
+            anchors.append(first)
+        segments.extend(_spanning_segments(points, sorted(set(anchors))))
+        if not all(component.distance(Point(p)) <= _SNAP_M for p in points) or not all(
+            LineString([points[a], points[b]]).difference(component).length <= _SNAP_M
+            for a, b in segments
+            if a != b
+        ):
+            bad.add(k)
+        skeletons[k] = (points, [(a, b) for a, b in segments if a != b])
+    return skeletons, bad
+
+
+def _piece_skeleton(polygon: object, max_aspect: float) -> list[np.ndarray]:
+    """The centre of a fat footprint, or the two ends of an elongated one's centre line."""
+    polygon = max(shapely.get_parts(polygon), key=lambda p: p.area)
+    centre = np.asarray(polygon.centroid.coords[0])
+    if not polygon.contains(Point(centre)):
+        centre = np.asarray(polygon.representative_point().coords[0])
+    rect = np.asarray(polygon.minimum_rotated_rectangle.exterior.coords)[:4]
+    sides = np.linalg.norm(np.roll(rect, -1, axis=0) - rect, axis=1)
+    long_side, short_side = float(sides.max()), float(sides.min())
+    if short_side <= 0 or long_side / short_side <= max_aspect:
+        return [centre]
+    k = int(np.argmax(sides))
+    axis = (rect[(k + 1) % 4] - rect[k]) / long_side
+    half = long_side / 2 - short_side / 2
+    return [centre - half * axis, centre + half * axis]
+
+
+def _add_point(points: list[np.ndarray], p: np.ndarray) -> int:
+    for k, q in enumerate(points):
+        if np.linalg.norm(q - p) <= _SNAP_M:
+            return k
+    points.append(np.asarray(p, dtype=float))
+    return len(points) - 1
+
+
+def _spanning_segments(points: list[np.ndarray], anchors: list[int]) -> list[tuple[int, int]]:
+    """Segments of a minimum spanning tree over ``anchors`` (Prim, Euclidean)."""
+    if len(anchors) < 2:
+        return []
+    joined, rest, edges = [anchors[0]], set(anchors[1:]), []
+    while rest:
+        a, b = min(
+            ((a, b) for a in joined for b in rest),
+            key=lambda e: (float(np.linalg.norm(points[e[0]] - points[e[1]])), e),
+        )
+        edges.append((a, b))
+        joined.append(b)
+        rest.remove(b)
+    return edges
+
+
+def _triangulate(
+    open_area: object, skeletons: dict[int, tuple[list[np.ndarray], list[tuple[int, int]]]]
+) -> tuple[list[np.ndarray], list[set[int]]]:
+    """Constrained triangulation of the open area with the skeletons as vertices and edges.
+
+    Returns the triangles and, per triangle vertex... the obstacle components each triangle's
+    corners belong to (for the checks).
+    """
+    import triangle
+
+    index: dict[tuple[float, float], int] = {}
+    xy: list[tuple[float, float]] = []
+    segments: list[tuple[int, int]] = []
+
+    def vid(p: object) -> int:
+        key = (round(float(p[0]), 12), round(float(p[1]), 12))  # type: ignore[index]
+        if key not in index:
+            index[key] = len(xy)
+            xy.append(key)
+        return index[key]
+
+    holes = []
+    for part in shapely.get_parts(open_area):
+        if not isinstance(part, Polygon) or part.area <= 0:
+            continue
+        for ring in (part.exterior, *part.interiors):
+            ids = [vid(p) for p in np.asarray(ring.coords)[:-1]]
+            segments.extend(zip(ids, ids[1:] + ids[:1], strict=True))
+        for ring in part.interiors:
+            holes.append(np.asarray(Polygon(ring).representative_point().coords[0]))
+    owner: dict[int, int] = {}
+    for k, (points, skeleton_segments) in skeletons.items():
+        ids = [vid(p) for p in points]
+        for i in ids:
+            owner[i] = k
+        segments.extend((ids[a], ids[b]) for a, b in skeleton_segments)
+    data: dict[str, np.ndarray] = {
+        "vertices": np.array(xy, dtype=float),
+        "segments": np.array(segments, dtype=np.int32).reshape(-1, 2),
+    }
+    if holes:
+        data["holes"] = np.array(holes, dtype=float)
+    out = triangle.triangulate(data, "pQ")
+    vertices, triangles = out["vertices"], out.get("triangles", np.zeros((0, 3), int))
+    kept, owners = [], []
+    for tri in triangles:
+        corners = vertices[tri]
+        area = 0.5 * abs(np.cross(corners[1] - corners[0], corners[2] - corners[0]))
+        if area <= 1e-14 or open_area.distance(Point(corners.mean(axis=0))) > _SNAP_M:
+            continue
+        kept.append(corners)
+        owners.append({owner[int(i)] for i in tri if int(i) in owner})
+    return kept, owners
+
+
+def _violations(
+    triangles: list[np.ndarray],
+    owners: list[set[int]],
+    components: list[Polygon],
+    coarse: list[int],
+) -> set[int]:
+    """Obstacle components that make a triangle or a shared edge unfaithful."""
+    coarse_polys = [components[k] for k in coarse]
+    if not coarse_polys:
+        return set()
+    tree = shapely.STRtree(coarse_polys)
+    bad: set[int] = set()
+    edges: dict[tuple, int] = defaultdict(int)
+    for tri, own in zip(triangles, owners, strict=True):
+        polygon = Polygon(tri)
+        near = [coarse[int(i)] for i in tree.query(polygon) if polygon.intersects(coarse_polys[i])]
+        if near and not _simple_free_part(polygon, shapely.union_all([components[k] for k in near])):
+            alone = {k for k in near if not _simple_free_part(polygon, components[k])}
+            bad |= alone or set(near)
+        keys = [tuple(np.round(p, 12)) for p in tri]
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            edges[tuple(sorted((keys[a], keys[b])))] += 1
+    for (p, q), count in edges.items():
+        if count < 2:
+            continue
+        line = LineString([p, q])
+        near = [coarse[int(i)] for i in tree.query(line) if line.intersects(coarse_polys[i])]
+        if near and _free_parts(line, shapely.union_all([components[k] for k in near])) > 1:
+            alone = {k for k in near if _free_parts(line, components[k]) > 1}
+            bad |= alone or set(near)
+    return bad
+
+
+def _simple_free_part(polygon: Polygon, obstacles: object) -> bool:
+    """The part of ``polygon`` outside ``obstacles`` is empty, or one polygon without holes."""
+    free = polygon.difference(obstacles)
+    parts = [p for p in shapely.get_parts(free) if isinstance(p, Polygon) and p.area > 1e-12]
+    if not parts:
+        return True
+    return len(parts) == 1 and len(parts[0].interiors) == 0
+
+
+def _free_parts(line: LineString, obstacles: object) -> int:
+    free = line.difference(obstacles)
+    return sum(1 for p in shapely.get_parts(free) if p.length > _SNAP_M)
+
+
+def _faithful_cell(xy: np.ndarray, obstacles: object, skeleton_xy: set[tuple]) -> bool:
+    """A merged polygon stays faithful: simple free part, no flat corner on an obstacle."""
+    n = len(xy)
+    for k in range(n):
+        if tuple(np.round(xy[k], 12)) not in skeleton_xy:
+            continue
+        a, b, c = xy[k - 1], xy[k], xy[(k + 1) % n]
+        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+        if cross <= 1e-12 * max(np.linalg.norm(b - a) * np.linalg.norm(c - b), 1e-30):
+            return False
+    return obstacles is None or _simple_free_part(Polygon(xy), obstacles)
+
+
+def _check_portals(polygons: list[np.ndarray], obstacles: object) -> None:
+    """Every two open cells share at most one connected free portal (a final guard)."""
+    shapes = [Polygon(p) for p in polygons]
+    tree = shapely.STRtree(shapes)
+    for a, shape in enumerate(shapes):
+        for b in tree.query(shape):
+            if b <= a:
+                continue
+            shared = shape.intersection(shapes[b])
+            if shared.length <= _SNAP_M:
+                continue
+            free = shared.difference(obstacles) if obstacles is not None else shared
+            if sum(1 for p in shapely.get_parts(free) if p.length > _SNAP_M) > 1:
+                raise DecompositionError(
+                    f"corners partition: open cells {a} and {b} share a portal split by a "
+                    f"fixture; use the 'layered' backend for this scene"
+                )
+
+
+def _exact_cells(
+    exact_area: object, footprints: list[_Footprint], height: float, options: CornersOptions
+) -> tuple[list[ConvexCell], float]:
+    """Exact convex prisms of the free space over the exact area, one per free interval."""
+    cells: list[ConvexCell] = []
+    dropped_m3 = 0.0
+    for part in shapely.get_parts(exact_area):
+        if not isinstance(part, Polygon) or part.area <= 1e-12:
+            continue
+        try:
+            regions, dropped = _regions(part, footprints, height, options.min_interval_m)
+        except DecompositionError:
+            continue  # fully occupied: no free space over this part
+        dropped_m3 += dropped
+        by_interval: dict[tuple, list[Polygon]] = defaultdict(list)
+        for polygon, intervals in regions:
+            for interval in intervals:
+                by_interval[interval].append(polygon)
+        for (z_lo, z_hi, covered, under_tunnel), members in sorted(by_interval.items()):
+            is_tunnel = under_tunnel or (options.auto_tunnels and covered)
+            for region in shapely.get_parts(shapely.union_all(members)):
+                if not isinstance(region, Polygon) or region.area <= 1e-12:
+                    continue
+                for convex in _convex_partition(region, merge=True):
+                    cells.append(_prism(convex, z_lo, z_hi, is_tunnel))
+    return cells, float(dropped_m3)
+
+
+def _relabel(cell: ConvexCell, number: int) -> ConvexCell:
+    z_lo, z_hi = cell.vertices_m[:, 2].min(), cell.vertices_m[:, 2].max()
+    kind = "tunnel" if cell.is_tunnel else "cell"
+    return ConvexCell(
+        cell.vertices_m,
+        cell.faces,
+        cell.equations,
+        cell.centroid_m,
+        cell.volume_m3,
+        cell.is_tunnel,
+        f"{kind} {number}: {len(cell.vertices_m) // 2}-gon, z {z_lo:.4f}..{z_hi:.4f} m",
+    )
