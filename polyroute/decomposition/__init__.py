@@ -1,8 +1,8 @@
 """Decomposition stage: the free space of a work cell cut into convex cells.
 
-``decompose(scene, backend=...)`` runs one backend (``corners``, ``layered`` or ``coacd``), caches the result
-on disk (content-addressed, see :mod:`polyroute.decomposition.cache`) and returns the cells in
-the world frame.
+``decompose(scene, backend=...)`` runs one backend (``corners``, ``layered`` or ``coacd``),
+caches the result on disk (content-addressed, see :mod:`polyroute.decomposition.cache`) and
+returns the cells in the world frame.
 """
 
 from __future__ import annotations

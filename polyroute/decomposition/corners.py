@@ -37,8 +37,8 @@ from polyroute.decomposition.base import ConvexCell
 from polyroute.decomposition.layered import (
     _cell_order,
     _convex_partition,
-    _footprints,
     _Footprint,
+    _footprints,
     _hertel_mehlhorn,
     _prism,
     _regions,
@@ -109,29 +109,33 @@ def decompose_corners(
         for f, s in zip(footprints, standing, strict=True)
         if s and f.z_hi >= options.min_obstacle_height_m
     ]
-    components = [
-        c for c in shapely.get_parts(shapely.union_all(tall)) if isinstance(c, Polygon)
-    ] if tall else []
+    components = (
+        [c for c in shapely.get_parts(shapely.union_all(tall)) if isinstance(c, Polygon)]
+        if tall
+        else []
+    )
     # refinement level of each obstacle: its skeleton, its hull, or exact
     level = {
         k: EXACT if c.distance(board.exterior) <= _SNAP_M or c.intersects(covered) else SKELETON
         for k, c in enumerate(components)
     }
     progress("corners: open area", 0.1)
-    for rounds in range(1, options.max_rounds + 1):
+    rounds = 0
+    while rounds < options.max_rounds:
+        rounds += 1
         exact = {k for k, v in level.items() if v == EXACT}
         exact_area = shapely.union_all([covered, *[components[k] for k in sorted(exact)]])
         open_area = board.difference(exact_area)
         coarse = [k for k in range(len(components)) if k not in exact]
         skeletons, bad = _skeletons(components, coarse, level, footprints, standing, options)
         if not bad:
-            triangles, owners = _triangulate(open_area, skeletons)
-            bad = _violations(triangles, owners, components, coarse)
+            triangles = _triangulate(open_area, skeletons)
+            bad = _violations(triangles, components, coarse)
         if not bad:
             break
         for k in bad:
             level[k] += 1
-    else:
+    if bad:
         raise DecompositionError(
             f"no faithful corners partition after {options.max_rounds} rounds; use the "
             f"'layered' backend for this scene"
@@ -277,12 +281,8 @@ def _spanning_segments(points: list[np.ndarray], anchors: list[int]) -> list[tup
 
 def _triangulate(
     open_area: object, skeletons: dict[int, tuple[list[np.ndarray], list[tuple[int, int]]]]
-) -> tuple[list[np.ndarray], list[set[int]]]:
-    """Constrained triangulation of the open area with the skeletons as vertices and edges.
-
-    Returns the triangles and, per triangle vertex... the obstacle components each triangle's
-    corners belong to (for the checks).
-    """
+) -> list[np.ndarray]:
+    """Constrained triangulation of the open area with the skeletons as vertices and edges."""
     import triangle
 
     index: dict[tuple[float, float], int] = {}
@@ -305,11 +305,8 @@ def _triangulate(
             segments.extend(zip(ids, ids[1:] + ids[:1], strict=True))
         for ring in part.interiors:
             holes.append(np.asarray(Polygon(ring).representative_point().coords[0]))
-    owner: dict[int, int] = {}
-    for k, (points, skeleton_segments) in skeletons.items():
+    for points, skeleton_segments in skeletons.values():
         ids = [vid(p) for p in points]
-        for i in ids:
-            owner[i] = k
         segments.extend((ids[a], ids[b]) for a, b in skeleton_segments)
     data: dict[str, np.ndarray] = {
         "vertices": np.array(xy, dtype=float),
@@ -319,20 +316,18 @@ def _triangulate(
         data["holes"] = np.array(holes, dtype=float)
     out = triangle.triangulate(data, "pQ")
     vertices, triangles = out["vertices"], out.get("triangles", np.zeros((0, 3), int))
-    kept, owners = [], []
+    kept = []
     for tri in triangles:
         corners = vertices[tri]
         area = 0.5 * abs(np.cross(corners[1] - corners[0], corners[2] - corners[0]))
         if area <= 1e-14 or open_area.distance(Point(corners.mean(axis=0))) > _SNAP_M:
             continue
         kept.append(corners)
-        owners.append({owner[int(i)] for i in tri if int(i) in owner})
-    return kept, owners
+    return kept
 
 
 def _violations(
     triangles: list[np.ndarray],
-    owners: list[set[int]],
     components: list[Polygon],
     coarse: list[int],
 ) -> set[int]:
@@ -343,10 +338,11 @@ def _violations(
     tree = shapely.STRtree(coarse_polys)
     bad: set[int] = set()
     edges: dict[tuple, int] = defaultdict(int)
-    for tri, own in zip(triangles, owners, strict=True):
+    for tri in triangles:
         polygon = Polygon(tri)
         near = [coarse[int(i)] for i in tree.query(polygon) if polygon.intersects(coarse_polys[i])]
-        if near and not _simple_free_part(polygon, shapely.union_all([components[k] for k in near])):
+        together = shapely.union_all([components[k] for k in near]) if near else None
+        if near and not _simple_free_part(polygon, together):
             alone = {k for k in near if not _simple_free_part(polygon, components[k])}
             bad |= alone or set(near)
         keys = [tuple(np.round(p, 12)) for p in tri]
