@@ -35,6 +35,16 @@ def loaded_scenes(cache_dir) -> dict[str, Loaded]:
 
 
 @pytest.fixture(scope="session")
+def loaded_layered(cache_dir) -> dict[str, Loaded]:
+    out = {}
+    for name in available_scenes():
+        scene = load_scene(name)
+        d = decompose(scene, backend="layered", cache_dir=cache_dir)
+        out[name] = Loaded(scene, d, build_graph(d, scene))
+    return out
+
+
+@pytest.fixture(scope="session")
 def loaded_coacd(cache_dir) -> dict[str, Loaded]:
     out = {}
     for name in available_scenes():
@@ -44,10 +54,12 @@ def loaded_coacd(cache_dir) -> dict[str, Loaded]:
     return out
 
 
-@pytest.fixture(scope="session", params=["layered", "coacd"])
-def corpus(request, loaded_scenes, loaded_coacd) -> dict[str, Loaded]:
-    """Every bundled scene, decomposed by each backend in turn."""
-    return loaded_scenes if request.param == "layered" else loaded_coacd
+@pytest.fixture(scope="session", params=["corners", "layered", "coacd"])
+def corpus(request, loaded_scenes, loaded_layered, loaded_coacd) -> dict[str, Loaded]:
+    """Every bundled scene, decomposed by each backend in turn (``corners`` is the default)."""
+    return {"corners": loaded_scenes, "layered": loaded_layered, "coacd": loaded_coacd}[
+        request.param
+    ]
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-"""Every work cell in meshes/, with both backends: invariants of its decomposition and graph."""
+"""Every work cell in meshes/, with every backend: invariants of its decomposition and graph."""
 
 from __future__ import annotations
 
@@ -27,8 +27,13 @@ def test_cells_are_convex_watertight_and_positive(corpus, name):
 
 @pytest.mark.parametrize("name", SCENES)
 def test_cell_volumes_add_up_to_free_volume(corpus, name):
-    d = corpus[name].decomposition
-    total = sum(c.volume_m3 for c in d.cells)
+    """Cell volumes less the fixture material inside them make the free volume."""
+    loaded = corpus[name]
+    d = loaded.decomposition
+    material = fixture_overlap_volumes(d.cells, loaded.scene.fixture_meshes_world()).sum()
+    if not d.report.get("cells_hold_fixtures"):
+        assert material <= len(d.cells) * TOL.fixture_overlap_m3
+    total = sum(c.volume_m3 for c in d.cells) - material
     # exact prisms for primitives; the layered approximation of CoACD pieces is reported
     allowance = d.report.get("prism_approximation_m3", 0.0) + d.report.get(
         "dropped_thin_gaps_m3", 0.0
@@ -39,11 +44,38 @@ def test_cell_volumes_add_up_to_free_volume(corpus, name):
 
 @pytest.mark.parametrize("name", SCENES)
 def test_no_cell_straddles_a_fixture(corpus, name):
+    """No cell has free space on two sides of a fixture.
+
+    Cells of exact backends hold no fixture material; cells of ``corners`` may hold it around
+    their corners, so their free part (sampled on a grid at cable height, joined 4-connected)
+    must be one piece (8-connected on a 1 mm grid).
+    """
     loaded = corpus[name]
-    overlaps = fixture_overlap_volumes(
-        loaded.decomposition.cells, loaded.scene.fixture_meshes_world()
-    )
-    assert overlaps.max() <= TOL.fixture_overlap_m3
+    d = loaded.decomposition
+    if not d.report.get("cells_hold_fixtures"):
+        overlaps = fixture_overlap_volumes(d.cells, loaded.scene.fixture_meshes_world())
+        assert overlaps.max() <= TOL.fixture_overlap_m3
+        return
+    for cell in d.cells:
+        assert _free_part_pieces(loaded, cell) <= 1, f"{cell.label} straddles a fixture"
+
+
+def _free_part_pieces(loaded, cell, step_m: float = 1e-3) -> int:
+    """Connected pieces of a cell's free part on a 1 mm grid 3 mm above its floor."""
+    from scipy import ndimage
+
+    lo, hi = cell.bounds_m
+    xs = np.arange(lo[0] + step_m / 2, hi[0], step_m)
+    ys = np.arange(lo[1] + step_m / 2, hi[1], step_m)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    z = min(lo[2] + 0.003, (lo[2] + hi[2]) / 2)
+    points = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, z)])
+    free = cell.signed_distance_bound(points) < -1e-6
+    for _, piece in loaded.decomposition.fixture_pieces:
+        free &= piece.signed_distance_bound(points) > 0
+    labels, count = ndimage.label(free.reshape(gx.shape), structure=np.ones((3, 3)))
+    sizes = np.bincount(labels.ravel(), minlength=count + 1)[1:]
+    return int(np.count_nonzero(sizes >= 4))  # a few grid points in a sharp corner are noise
 
 
 @pytest.mark.parametrize("name", SCENES)

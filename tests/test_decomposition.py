@@ -38,19 +38,25 @@ def post_scene(x_m: float = 0.0) -> object:
     )
 
 
-def test_layered_is_deterministic_and_cached(tmp_path):
+@pytest.mark.parametrize("backend", ["corners", "layered"])
+def test_decomposition_is_deterministic_and_cached(tmp_path, backend):
     scene = post_scene()
-    first = decompose(scene, cache_dir=tmp_path)
+    first = decompose(scene, backend=backend, cache_dir=tmp_path)
     assert not first.from_cache
-    second = decompose(scene, cache_dir=tmp_path)
+    second = decompose(scene, backend=backend, cache_dir=tmp_path)
     assert second.from_cache
-    uncached = decompose(scene, cache=False)
+    uncached = decompose(scene, backend=backend, cache=False)
     for a, b, c in zip(first.cells, second.cells, uncached.cells, strict=True):
         assert np.array_equal(a.vertices_m, b.vertices_m)
         assert np.array_equal(a.vertices_m, c.vertices_m)
         assert a.is_tunnel == b.is_tunnel
-    # other options make another entry
-    other = decompose(scene, cache_dir=tmp_path, options=LayeredOptions(merge_convex=False))
+
+def test_other_options_make_another_cache_entry(tmp_path):
+    scene = post_scene()
+    first = decompose(scene, backend="layered", cache_dir=tmp_path)
+    other = decompose(
+        scene, backend="layered", cache_dir=tmp_path, options=LayeredOptions(merge_convex=False)
+    )
     assert not other.from_cache and len(other.cells) > len(first.cells)
 
 
@@ -74,19 +80,22 @@ def test_corrupt_cache_entry_is_recomputed(tmp_path):
 def test_cache_dir_from_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("POLYROUTE_CACHE_DIR", str(tmp_path / "envcache"))
     decompose(post_scene())
-    assert list((tmp_path / "envcache").glob("layered-*.npz"))
+    assert list((tmp_path / "envcache").glob("corners-*.npz"))
 
 
 def test_unknown_backend_and_wrong_options():
     with pytest.raises(DecompositionError, match="valid backends"):
         decompose(post_scene(), backend="voronoi", cache=False)
-    with pytest.raises(DecompositionError, match="LayeredOptions"):
+    with pytest.raises(DecompositionError, match="CornersOptions"):
         decompose(post_scene(), options=object(), cache=False)
+    with pytest.raises(DecompositionError, match="LayeredOptions"):
+        decompose(post_scene(), backend="layered", options=object(), cache=False)
 
 
-def test_tunnel_cells_lie_under_the_bridge_deck():
+@pytest.mark.parametrize("backend", ["corners", "layered"])
+def test_tunnel_cells_lie_under_the_bridge_deck(backend):
     scene = post_scene()
-    d = decompose(scene, cache=False)
+    d = decompose(scene, backend=backend, cache=False)
     tunnels = [c for c in d.cells if c.is_tunnel]
     assert tunnels
     for cell in tunnels:
@@ -98,10 +107,11 @@ def test_tunnel_cells_lie_under_the_bridge_deck():
     assert above and not any(c.is_tunnel for c in above)
 
 
-def test_stacked_free_space_is_one_column():
+@pytest.mark.parametrize("backend", ["corners", "layered"])
+def test_stacked_free_space_is_one_column(backend):
     # no fixture: the whole work volume is one convex cell
     scene = scene_from_dict({"board": {"size_m": [0.1, 0.2]}, "work_volume": {"height_m": 0.03}})
-    d = decompose(scene, cache=False)
+    d = decompose(scene, backend=backend, cache=False)
     assert len(d.cells) == 1
     assert d.cells[0].volume_m3 == pytest.approx(0.1 * 0.2 * 0.03)
 
@@ -135,6 +145,9 @@ def test_mesh_fixture_is_split_by_coacd(loaded_scenes):
 
 def test_bundled_board_sizes():
     scene = load_scene("nist_board")
-    d = decompose(scene, cache=False)
+    d = decompose(scene, backend="layered", cache=False)
     assert 50 <= len(d.cells) <= 600
     assert d.report["prism_approximation_m3"] < 1e-9  # all primitives: exact
+    coarse = decompose(scene, cache=False)  # corners, the paper's scale
+    assert 15 <= len(coarse.cells) <= 30
+    assert coarse.report["obstacles_at_corners"] == 14  # 8 posts, 6 clip walls

@@ -319,7 +319,8 @@ def _triangulate(
     kept = []
     for tri in triangles:
         corners = vertices[tri]
-        area = 0.5 * abs(np.cross(corners[1] - corners[0], corners[2] - corners[0]))
+        (ax, ay), (bx, by) = corners[1] - corners[0], corners[2] - corners[0]
+        area = 0.5 * abs(ax * by - ay * bx)
         if area <= 1e-14 or open_area.distance(Point(corners.mean(axis=0))) > _SNAP_M:
             continue
         kept.append(corners)
