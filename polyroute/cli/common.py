@@ -46,8 +46,8 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, positional: bool = T
     parser.add_argument(
         "--backend",
         choices=BACKENDS,
-        default="layered",
-        help="decomposition backend (default: layered)",
+        default="corners",
+        help="decomposition backend (default: corners)",
     )
     parser.add_argument("--no-cache", action="store_true", help="ignore the decomposition cache")
     parser.add_argument(

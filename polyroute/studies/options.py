@@ -45,7 +45,7 @@ class StudyOptions:
     cable: CableParams = field(default_factory=CableParams)
     sim: SimOptions = field(default_factory=SimOptions)
     hold_fixed_points: bool = False
-    backend: str = "layered"
+    backend: str = "corners"
     cache_dir: str | None = None
 
     def __post_init__(self) -> None:
