@@ -1,6 +1,6 @@
 """Decomposition time, cold and cached, for each backend and bundled scene.
 
-Run: ``python benchmarks/bench_decomposition.py [--backends layered,coacd] [--repeats 3]``.
+Run: ``python benchmarks/bench_decomposition.py [--backends corners,layered,coacd] [--repeats 3]``.
 Cold runs use a fresh cache folder each time; cached runs read the entry the cold run wrote.
 """
 
@@ -24,7 +24,7 @@ from polyroute.scene import available_scenes, load_scene  # noqa: E402
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--backends", default="layered,coacd")
+    parser.add_argument("--backends", default="corners,layered,coacd")
     parser.add_argument("--repeats", type=int, default=3, help="cold runs per case (median)")
     args = parser.parse_args()
     print(describe())
