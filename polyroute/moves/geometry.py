@@ -1,0 +1,339 @@
+"""Moves in the work cell: pick points, place points, via points and hold points of each step.
+
+A :class:`~polyroute.moves.symbolic.SymbolicMove` says which stretch to re-lay; here its steps get
+their points on the current cable and in the work cell:
+
+- ``end``: grasp the cable's end (the first sample out of a tunnel cell when the end lies under
+  a deck) and carry it along the goal's stretch, from the anchor outward (via points: goal
+  cable samples about every 2 cm, or portal and cell points of the goal's cells), to the goal's
+  end, which is under the deck when the goal ends in a tunnel cell (never beyond it); the anchor
+  is the hold point.
+- ``stretch``: grasp the current stretch between the anchors at its arc-length middle, carry it
+  from the left anchor's portal along the goal stretch to the goal stretch's middle; the two
+  anchors are the hold points.
+- ``free_end``: lay the end in the staging cell, by the tunnel entrance.
+- ``thread``: grasp the end, lead it through the tunnel cell (the current cable's own samples
+  under the deck), then along the goal stretch from the anchor outward.
+- ``restore``: grasp the end, lay it along one more goal element.
+
+``variant`` (the loop's retry of a move tried before on the same configuration) puts the last
+place point elsewhere in its cell: the cell's centre, then a quarter and three quarters along
+the goal cable's stretch in that cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+
+from polyroute.cables import portal_point
+from polyroute.encoding import Configuration
+from polyroute.graph import SpatialGraph
+from polyroute.manipulation import (
+    GRIPPER_ROOM_M,
+    CablePoint,
+    PlacePoint,
+    _cable_point,
+    _Goal,
+    _Graspable,
+)
+from polyroute.moves.symbolic import End, StepPhase, SymbolicMove, SymbolicStep
+from polyroute.sequences import OUTSIDE
+
+#: Spacing of via points taken from the goal cable [m].
+VIA_SPACING_M = 0.02
+
+
+@dataclass(frozen=True, eq=False)
+class MoveStep:
+    """One pick and place of a move, in the work cell.
+
+    Attributes:
+        phase: ``end``, ``stretch``, ``free_end``, ``thread`` or ``restore``.
+        pick: where the step grasps the cable, as planned on the cable before the move.
+        pick_end: ``head`` or ``tail``: grasp that end of the cable as it lies when the step
+            starts (``pick`` is where it was planned), else ``None``.
+        place: where the grasped point is put down.
+        via_m: (3,) world points the grasped point is carried through, in order, between the
+            pick and the place (may be empty).
+        hold_m: world points on the anchors that helper grippers may hold still.
+        result: the predicted configuration after the step (a walk).
+        distance: its predicted edit distance to the goal.
+        tunnel: the step leads the cable through a tunnel cell or lays it into one.
+    """
+
+    phase: StepPhase
+    pick: CablePoint
+    pick_end: End | None
+    place: PlacePoint
+    via_m: tuple[np.ndarray, ...]
+    hold_m: tuple[np.ndarray, ...]
+    result: tuple[int, ...]
+    distance: int
+    tunnel: bool
+
+
+@dataclass(frozen=True, eq=False)
+class Move:
+    """A symbolic move with the points of its steps."""
+
+    symbolic: SymbolicMove
+    steps: tuple[MoveStep, ...]
+    variant: int = 0
+
+
+def realise(
+    move: SymbolicMove,
+    graph: SpatialGraph,
+    *,
+    current: Configuration,
+    goal: Configuration | None,
+    variant: int = 0,
+    cable_height_m: float = 0.003,
+) -> Move:
+    """The points of ``move``'s steps on ``current`` towards ``goal`` (points or ``None``)."""
+    return Move(
+        move, tuple(_Realiser(move, graph, current, goal, variant, cable_height_m)), variant
+    )
+
+
+class _Realiser:
+    def __init__(
+        self,
+        move: SymbolicMove,
+        graph: SpatialGraph,
+        current: Configuration,
+        goal: Configuration | None,
+        variant: int,
+        height_m: float,
+    ) -> None:
+        self.move, self.graph, self.current, self.variant = move, graph, current, variant
+        self.height_m = height_m
+        self.grasp = _Graspable(current, graph)
+        view = SimpleNamespace(reversed=move.reversed, goal=move.goal)
+        self.places = _Goal(graph, view, goal, height_m)  # type: ignore[arg-type]
+        self.points = goal is not None and len(self.places.spans) == len(move.goal)
+        if self.points:
+            gaps = np.linalg.norm(np.diff(self.places.samples, axis=0), axis=1)
+            self.goal_arc = np.concatenate([[0.0], np.cumsum(gaps)])
+
+    def __iter__(self):
+        move = self.move
+        last = len(move.steps) - 1
+        tip_at: np.ndarray | None = None  # where the grasped end lies after a previous step
+        for k, step in enumerate(move.steps):
+            out = self._step(step, tip_at, k == last)
+            tip_at = out.place.position_m
+            yield out
+
+    # -- steps ---------------------------------------------------------------------------------
+
+    def _step(self, step: SymbolicStep, tip_at: np.ndarray | None, last: bool) -> MoveStep:
+        move = self.move
+        tunnels = self.graph.tunnel_vertices
+        laid = () if step.lay is None else move.goal[step.lay[0] : step.lay[1]]
+        tunnel = step.phase in ("free_end", "thread") or any(v in tunnels for v in laid)
+        if step.phase == "stretch":
+            pick, pick_end, offset = self._stretch_pick(), None, 0.0
+            place, via = self._stretch_place(last)
+            holds = self._holds((move.i1 - 1, move.i2))
+        else:
+            pick, pick_end, offset = self._tip_pick()
+            if tip_at is not None:  # the end lies where the previous step put it
+                pick = CablePoint(tip_at, pick.arc_length_m, pick.tangent, pick.sample, -1)
+            anchor = move.i2 if move.end == "head" else move.i1 - 1
+            holds = self._holds((anchor,))
+            if step.phase == "free_end":
+                place, via = self._staging(step), ()
+            else:
+                place, via = self._end_place(step, offset, last)
+        return MoveStep(
+            step.phase, pick, pick_end, place, via, holds, step.result, step.distance, tunnel
+        )
+
+    def _tip_pick(self) -> tuple[CablePoint, End | None, float]:
+        """The cable's end, or the first sample out of a tunnel cell (and its arc from the end)."""
+        c, head = self.current, self.move.end == "head"
+        n = len(c.samples_m)
+        k = 0 if head else n - 1
+        vertex = int(c.sample_vertices[k])
+        end: End = "head" if head else "tail"
+        if vertex == OUTSIDE or self.graph.graspable_mask[vertex + 1]:
+            return _cable_point(c, k), end, 0.0
+        order = range(n) if head else range(n - 1, -1, -1)
+        mask = self.graph.graspable_mask
+        inward = next((i for i in order if mask[c.sample_vertices[i] + 1]), k)
+        arc = abs(float(c.arc_length_m[inward] - c.arc_length_m[k]))
+        return _cable_point(c, inward), None, arc
+
+    def _stretch_pick(self) -> CablePoint:
+        c, move = self.current, self.move
+        lo, hi = c.spans[move.i1 - 1][1], c.spans[move.i2][0]
+        if hi > lo:
+            target = _arc_middle(c.arc_length_m, lo, hi)
+            k = self.grasp.best_near(lo, hi, target, enough_m=GRIPPER_ROOM_M)
+        else:  # nothing between the anchors: grasp at their crossing
+            a, b = c.spans[move.i1 - 1][0], c.spans[move.i2][1]
+            k = self.grasp.best_near(a, b, lo, enough_m=GRIPPER_ROOM_M)
+        return _cable_point(c, self.grasp.nearest(k))
+
+    def _stretch_place(self, last: bool) -> tuple[PlacePoint, tuple[np.ndarray, ...]]:
+        move, g = self.move, self.move.goal
+        j1, j2 = move.j1, move.j2
+        if not self.points:
+            if j2 > j1:
+                middle = (j1 + j2 - 1) // 2
+                place = self._cell_place(g[middle])
+                via = self._cell_path(list(range(j1, middle + 1)), entry=g[j1 - 1])[:-1]
+            else:
+                p = portal_point(self.graph, g[j1 - 1], g[j2], height_m=self.height_m)
+                place, via = PlacePoint(p, None, g[j2], "portal"), []
+            return self._varied(place, None, last), tuple(via)
+        spans = self.places.spans
+        lo, hi = spans[j1 - 1][1], spans[j2][0]
+        if hi > lo:
+            k = self.places._roomy(lo, hi, target=_arc_middle(self.goal_arc, lo, hi))
+        else:
+            k = lo
+        element = _element_of(spans, k)
+        place = PlacePoint(
+            self.places.samples[k], self.places._tangent(k), g[element], "goal cable"
+        )
+        via = self._thinned(range(lo, k))
+        return self._varied(place, element, last), via
+
+    def _staging(self, step: SymbolicStep) -> PlacePoint:
+        """By the tunnel entrance: halfway from the staging cell's centre to the next portal."""
+        staging = int(step.staging)  # type: ignore[arg-type]
+        centre = self.graph.representative_point(staging, height_m=self.height_m)
+        toward = step.result[1] if self.move.end == "head" else step.result[-2]
+        if self.graph.has_edge(staging, toward):
+            gate = portal_point(self.graph, staging, toward, height_m=self.height_m)
+            centre = 0.5 * (centre + gate)
+        return PlacePoint(centre, None, staging, "cell")
+
+    def _end_place(
+        self, step: SymbolicStep, offset_m: float, last: bool
+    ) -> tuple[PlacePoint, tuple[np.ndarray, ...]]:
+        """Carry the end through the tunnel (a thread step), then along ``step.lay`` outward."""
+        move, g = self.move, self.move.goal
+        a, b = step.lay  # type: ignore[misc]
+        head = move.end == "head"
+        through = self._through(step) if step.phase == "thread" else []
+        outer = a if head else b - 1  # the goal element the step ends in
+        if not self.points:
+            order = list(range(b - 1, a - 1, -1)) if head else list(range(a, b))
+            entry = None
+            if head and b < len(g):
+                entry = g[b]
+            elif not head and a > 0:
+                entry = g[a - 1]
+            cells = self._cell_path(order, entry=entry) if order else []
+            place = cells[-1] if cells else self._cell_place(g[outer]).position_m
+            vertex = g[outer] if order else (g[b] if head else g[a - 1])
+            placed = PlacePoint(np.asarray(place), None, vertex, "cell")
+            return self._varied(placed, None, last), (*through, *cells[:-1])
+        spans, samples = self.places.spans, self.places.samples
+        if head:
+            lo = spans[a][0] if a > 0 else 0
+            hi = spans[b - 1][1] if b > a else spans[a][0]
+            k = lo
+            if a == 0 and offset_m > 0:
+                k = int(np.searchsorted(self.goal_arc, offset_m))
+            via = self._thinned(range(hi - 1, k, -1))
+        else:
+            lo = spans[a][0] if b > a else spans[b - 1][1]
+            hi = spans[b - 1][1] if b > a else lo
+            k = hi - 1 if b > a else lo
+            if b == len(g) and offset_m > 0:
+                k = int(np.searchsorted(self.goal_arc, self.goal_arc[-1] - offset_m))
+            via = self._thinned(range(lo, k))
+        k = int(min(max(k, 0), len(samples) - 1))
+        element = _element_of(spans, k)
+        place = PlacePoint(samples[k], self.places._tangent(k), g[element], "goal cable")
+        return self._varied(place, element, last), (*through, *via)
+
+    def _through(self, step: SymbolicStep) -> list[np.ndarray]:
+        """Points leading the end through the tunnel element ``step.through``, end side first."""
+        c, i = self.current, int(step.through)  # type: ignore[arg-type]
+        head = self.move.end == "head"
+        near, far = (i - 1, i + 1) if head else (i + 1, i - 1)
+        vs = c.vertices
+        out = []
+        if 0 <= near < len(vs) and self.graph.has_edge(vs[near], vs[i]):
+            out.append(portal_point(self.graph, vs[near], vs[i], height_m=self.height_m))
+        a, b = c.spans[i]
+        under = list(range(a, b)) if head else list(range(b - 1, a - 1, -1))
+        out.extend(c.samples_m[k] for k in under[:: max(len(under) // 4, 1)])
+        if 0 <= far < len(vs) and self.graph.has_edge(vs[i], vs[far]):
+            out.append(portal_point(self.graph, vs[i], vs[far], height_m=self.height_m))
+        return out
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def _holds(self, anchors: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+        c, mask = self.current, self.graph.graspable_mask
+        out = []
+        for i in anchors:
+            if 0 <= i < len(c.vertices) and mask[c.vertices[i] + 1]:
+                k = self.grasp.best_in_span(c.spans[i], enough_m=GRIPPER_ROOM_M)
+                out.append(np.array(c.samples_m[k]))
+        return tuple(out)
+
+    def _thinned(self, indices: range) -> tuple[np.ndarray, ...]:
+        """Goal samples of ``indices`` about :data:`VIA_SPACING_M` apart (the first kept)."""
+        out, last = [], None
+        arc = self.goal_arc
+        for k in indices:
+            if last is None or abs(arc[k] - arc[last]) >= VIA_SPACING_M:
+                out.append(np.array(self.places.samples[k]))
+                last = k
+        return tuple(out)
+
+    def _cell_place(self, vertex: int) -> PlacePoint:
+        if vertex == OUTSIDE:
+            return PlacePoint(self.graph.outside_point(), None, OUTSIDE, "outside")
+        point = self.graph.representative_point(vertex, height_m=self.height_m)
+        return PlacePoint(point, None, vertex, "cell")
+
+    def _cell_path(self, order: list[int], *, entry: int | None) -> list[np.ndarray]:
+        """Portal and cell points through goal elements ``order`` (from ``entry``'s portal)."""
+        g, out = self.move.goal, []
+        previous = entry
+        for j in order:
+            if previous is not None and self.graph.has_edge(previous, g[j]):
+                out.append(portal_point(self.graph, previous, g[j], height_m=self.height_m))
+            out.append(self._cell_place(g[j]).position_m)
+            previous = g[j]
+        return out
+
+    def _varied(self, place: PlacePoint, element: int | None, last: bool) -> PlacePoint:
+        """Variant ``v`` of the last place point: elsewhere in the same cell."""
+        v = self.variant % 4 if last else 0
+        if v == 0 or place.vertex == OUTSIDE or self.graph.is_tunnel(place.vertex):
+            return place
+        if v == 1 or element is None or not self.points:
+            centre = self.graph.representative_point(place.vertex, height_m=self.height_m)
+            return PlacePoint(centre, place.tangent, place.vertex, "cell")
+        a, b = self.places.spans[element]
+        k = a + (b - a) // 4 if v == 2 else a + (3 * (b - a)) // 4
+        k = min(max(k, a), b - 1)
+        return PlacePoint(
+            self.places.samples[k], self.places._tangent(k), place.vertex, "goal cable"
+        )
+
+
+def _arc_middle(arc_m: np.ndarray, lo: int, hi: int) -> int:
+    """The index of ``[lo, hi)`` nearest the arc-length middle of that range."""
+    middle = 0.5 * (arc_m[lo] + arc_m[hi - 1])
+    return lo + int(np.argmin(np.abs(arc_m[lo:hi] - middle)))
+
+
+def _element_of(spans: list[tuple[int, int]] | tuple, sample: int) -> int:
+    """The element whose span holds ``sample``."""
+    for j, (a, b) in enumerate(spans):
+        if a <= sample < b:
+            return j
+    return len(spans) - 1 if sample >= spans[-1][0] else 0
