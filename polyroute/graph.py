@@ -24,6 +24,9 @@ from polyroute.sequences import OUTSIDE
 from polyroute.tolerances import TOL, Tolerances
 from polyroute.transforms import inverse, transform_points
 
+#: Room to the fixtures a representative point should have [m].
+_ROOM_M = 0.005
+
 
 @dataclass(frozen=True)
 class Portal:
@@ -165,12 +168,59 @@ class SpatialGraph:
         return cache[key].copy()
 
     def _representative_point(self, vertex: int, height_m: float) -> np.ndarray:
+        """The cell's centre over its floor, or else its free point with the most room.
+
+        Cells of ``corners`` hold fixture wedges at their corners, and a cell with a sloped
+        floor has no floor at its centre's height: there the centre may not be free.
+        """
         cell = self.cells[vertex]
-        board_pts = transform_points(inverse(self.T_world_board), cell.vertices_m)
-        centre = transform_points(inverse(self.T_world_board), cell.centroid_m[None])[0]
+        T_board_world = inverse(self.T_world_board)
+        board_pts = transform_points(T_board_world, cell.vertices_m)
+        centre = transform_points(T_board_world, cell.centroid_m[None])[0]
         z_lo, z_hi = board_pts[:, 2].min(), board_pts[:, 2].max()
-        centre[2] = min(z_lo + height_m, (z_lo + z_hi) / 2) if height_m > 0 else z_lo
-        return transform_points(self.T_world_board, centre[None])[0]
+        lift = min(height_m, (z_hi - z_lo) / 2) if height_m > 0 else 0.0
+        centre[2] = z_lo + lift
+        point = transform_points(self.T_world_board, centre[None])[0]
+        if self._room_m(point[None])[0] >= _ROOM_M and cell.contains(point[None], tol_m=1e-9)[0]:
+            return point
+        rng = np.random.default_rng(vertex + 1)  # deterministic per cell
+        lo, hi = board_pts.min(axis=0), board_pts.max(axis=0)
+        candidates_board = rng.uniform(lo, hi, size=(2048, 3))
+        candidates = transform_points(self.T_world_board, candidates_board)
+        inside = cell.signed_distance_bound(candidates) <= -1e-6
+        if not inside.any():
+            return point
+        candidates, candidates_board = candidates[inside], candidates_board[inside]
+        # the lowest free points of the cell first (a cable lies on its floor), then most room
+        floor = candidates_board[:, 2] - self._floor_below(candidates_board)
+        room = self._room_m(candidates)
+        score = np.minimum(room, _ROOM_M) - 0.1 * np.abs(floor - lift)
+        best = candidates_board[int(np.argmax(score))].copy()
+        return transform_points(self.T_world_board, best[None])[0]
+
+    def _room_m(self, points_m: np.ndarray) -> np.ndarray:
+        """Distance bound from each world point to the nearest fixture piece [m] (inf if none)."""
+        room = np.full(len(points_m), np.inf)
+        for _, piece in self.fixture_pieces:
+            room = np.minimum(room, piece.signed_distance_bound(points_m))
+        return room
+
+    def _floor_below(self, points_board: np.ndarray) -> np.ndarray:
+        """Height of the support below each board-frame point: the board or a fixture top [m]."""
+        floor = np.zeros(len(points_board))
+        T = self.T_world_board
+        for _, piece in self.fixture_pieces:
+            top = transform_points(inverse(T), piece.vertices_m)
+            lo, hi = top.min(axis=0), top.max(axis=0)
+            over = (
+                (points_board[:, 0] >= lo[0])
+                & (points_board[:, 0] <= hi[0])
+                & (points_board[:, 1] >= lo[1])
+                & (points_board[:, 1] <= hi[1])
+                & (points_board[:, 2] >= hi[2])
+            )
+            floor[over] = np.maximum(floor[over], hi[2])
+        return floor
 
 
 def build_graph(
@@ -192,14 +242,15 @@ def build_graph(
     if not cells:
         raise GraphError("cannot build a spatial graph from zero cells")
     faces = [_cell_faces(cell, tol.plane_m) for cell in cells]
+    blockers = [piece for _, piece in pieces]
     graph = nx.Graph()
     graph.add_nodes_from([OUTSIDE, *range(len(cells))])
     portals: dict[tuple[int, int], Portal] = {}
     for a, b in _candidate_pairs(cells, tol.plane_m):
-        portal = _shared_face(a, b, faces[a], faces[b], tol)
+        portal = _shared_face(a, b, faces[a], faces[b], tol, blockers if hold_fixtures else ())
         if portal is not None:
             portals[(a, b)] = portal
-    for k, portal in _outside_portals(faces, scene, tol).items():
+    for k, portal in _outside_portals(faces, scene, tol, blockers if hold_fixtures else ()).items():
         portals[(OUTSIDE, k)] = portal
     for (u, v), portal in sorted(portals.items()):
         graph.add_edge(u, v, area_m2=portal.area_m2, centre_m=portal.centre_m)
@@ -263,7 +314,9 @@ def _overlap_portal(
     pts_u: np.ndarray,
     pts_v: np.ndarray,
     tol: Tolerances,
+    blockers: Sequence[ConvexCell] = (),
 ) -> Portal | None:
+    """The shared face of two coplanar face polygons, less the fixtures cut by the plane."""
     basis = _plane_basis(normal)
     poly_u, poly_v = _polygon(pts_u, basis), _polygon(pts_v, basis)
     if poly_u is None or poly_v is None:
@@ -271,27 +324,69 @@ def _overlap_portal(
     shared = shapely.intersection(poly_u, poly_v)
     if shared.area <= tol.contact_area_m2:
         return None
-    c2 = np.asarray(shared.centroid.coords[0])
+    sections = [_section(piece, normal, offset, basis, tol.plane_m) for piece in blockers]
+    sections = [p for p in sections if p is not None and p.intersects(shared)]
+    if sections:
+        shared = shared.difference(shapely.union_all(sections))
+        if shared.area <= tol.contact_area_m2:
+            return None  # the face runs through fixture material only
+    centre_2d = shared.centroid
+    if not shared.contains(centre_2d):
+        centre_2d = shared.representative_point()
+    c2 = np.asarray(centre_2d.coords[0])
     centre = c2 @ basis - offset * normal
     return Portal(u=u, v=v, area_m2=float(shared.area), centre_m=centre, normal=normal.copy())
 
 
+def _section(
+    piece: ConvexCell, normal: np.ndarray, offset: float, basis: np.ndarray, tol_m: float
+) -> Polygon | None:
+    """Where the plane ``normal . p + offset = 0`` cuts a convex piece, in plane coordinates."""
+    side = piece.vertices_m @ normal + offset
+    if side.min() >= -tol_m or side.max() <= tol_m:
+        return None  # the piece lies on one side (touching at most)
+    tri = piece.faces
+    edges = np.unique(
+        np.sort(np.vstack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0
+    )
+    sa, sb = side[edges[:, 0]], side[edges[:, 1]]
+    cut = sa * sb < 0
+    t = sa[cut] / (sa[cut] - sb[cut])
+    pa, pb = piece.vertices_m[edges[cut, 0]], piece.vertices_m[edges[cut, 1]]
+    points = np.vstack([pa + (pb - pa) * t[:, None], piece.vertices_m[np.abs(side) <= tol_m]])
+    return _polygon(points, basis)
+
+
 def _shared_face(
-    a: int, b: int, faces_a: list[_Face], faces_b: list[_Face], tol: Tolerances
+    a: int,
+    b: int,
+    faces_a: list[_Face],
+    faces_b: list[_Face],
+    tol: Tolerances,
+    blockers: Sequence[ConvexCell] = (),
 ) -> Portal | None:
     best: Portal | None = None
     for fa in faces_a:
         for fb in faces_b:
             if np.dot(fa.normal, fb.normal) > -1 + 1e-9 or abs(fa.offset + fb.offset) > tol.plane_m:
                 continue
-            portal = _overlap_portal(a, b, fa.normal, fa.offset, fa.points, fb.points, tol)
+            near = [
+                p
+                for p in blockers
+                if np.all(p.bounds_m[0] <= fa.points.max(axis=0) + tol.plane_m)
+                and np.all(fa.points.min(axis=0) - tol.plane_m <= p.bounds_m[1])
+            ]
+            portal = _overlap_portal(a, b, fa.normal, fa.offset, fa.points, fb.points, tol, near)
             if portal is not None and (best is None or portal.area_m2 > best.area_m2):
                 best = portal
     return best
 
 
 def _outside_portals(
-    faces: list[list[_Face]], scene: WorkCell, tol: Tolerances
+    faces: list[list[_Face]],
+    scene: WorkCell,
+    tol: Tolerances,
+    blockers: Sequence[ConvexCell] = (),
 ) -> dict[int, Portal]:
     lo, hi = scene.work_bounds_board
     R, t = scene.T_world_board[:3, :3], scene.T_world_board[:3, 3]
@@ -312,7 +407,7 @@ def _outside_portals(
                 ):
                     continue
                 portal = _overlap_portal(
-                    OUTSIDE, k, -normal, -offset, face.points, face.points, tol
+                    OUTSIDE, k, -normal, -offset, face.points, face.points, tol, blockers
                 )
                 if portal is not None:
                     previous = portals.get(k)

@@ -67,6 +67,12 @@ def nist(loaded_scenes) -> Loaded:
     return loaded_scenes["nist_board"]
 
 
+@pytest.fixture(scope="session")
+def nist_layered(loaded_layered) -> Loaded:
+    """The bundled board cut by the exact ``layered`` backend (cells hold no fixture)."""
+    return loaded_layered["nist_board"]
+
+
 #: Rigid transforms of the whole scene used by invariance tests (trimesh's g.transforms idea).
 def rigid_transforms() -> list[np.ndarray]:
     from polyroute.transforms import pose_matrix

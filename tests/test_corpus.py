@@ -98,6 +98,9 @@ def test_graph_is_connected_and_reaches_the_outside(corpus, name):
         if u >= 0:  # the portal centre lies on both cells
             for w in (u, v):
                 assert g.cells[w].signed_distance_bound(portal.centre_m[None])[0] <= TOL.plane_m
+        if g.cells_hold_fixtures:  # portals are cut to free space: a cable can pass there
+            for _, piece in g.fixture_pieces:
+                assert piece.signed_distance_bound(portal.centre_m[None])[0] >= -TOL.plane_m
 
 
 def _upward_crossings(mesh, points_board: np.ndarray) -> np.ndarray:

@@ -51,6 +51,7 @@ def test_decomposition_is_deterministic_and_cached(tmp_path, backend):
         assert np.array_equal(a.vertices_m, c.vertices_m)
         assert a.is_tunnel == b.is_tunnel
 
+
 def test_other_options_make_another_cache_entry(tmp_path):
     scene = post_scene()
     first = decompose(scene, backend="layered", cache_dir=tmp_path)

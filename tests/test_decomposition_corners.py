@@ -231,3 +231,38 @@ def test_stacked_covered_and_leaning_fixtures(tmp_path):
     left = encode(_cable([(lx - 0.03, ly - 0.04), (lx - 0.02, ly), (lx - 0.03, ly + 0.04)]), graph)
     right = encode(_cable([(lx - 0.03, ly - 0.04), (lx + 0.03, ly), (lx - 0.03, ly + 0.04)]), graph)
     assert left.vertices != right.vertices
+
+
+def test_a_long_full_height_wall_is_a_segment_and_no_portal_runs_through_it():
+    scene = scene_from_dict(
+        {
+            "board": {"size_m": [0.2, 0.2]},
+            "work_volume": {"height_m": 0.04},
+            "fixtures": [
+                {
+                    "type": "box",
+                    "name": "wall",
+                    "position_m": [0.0, 0.0, 0.0],
+                    "size_m": [0.1, 0.01, 0.04],
+                },
+                {
+                    "type": "post",
+                    "name": "post",
+                    "position_m": [0.0, 0.06, 0.0],
+                    "diameter_m": 0.01,
+                    "height_m": 0.04,
+                },
+            ],
+        }
+    )
+    d, graph = _graph(scene)
+    assert d.report["obstacles_at_corners"] == 2
+    for portal in graph.portals.values():
+        _, wall = d.fixture_pieces[0]
+        assert wall.signed_distance_bound(portal.centre_m[None])[0] >= -1e-9
+    north = encode(_cable([(-0.08, 0.03), (0.08, 0.03)]), graph)
+    south = encode(_cable([(-0.08, -0.03), (0.08, -0.03)]), graph)
+    around_west = encode(_cable([(0.0, 0.03), (-0.07, 0.0), (0.0, -0.03)]), graph)
+    around_east = encode(_cable([(0.0, 0.03), (0.07, 0.0), (0.0, -0.03)]), graph)
+    assert north.vertices != south.vertices
+    assert around_west.vertices != around_east.vertices

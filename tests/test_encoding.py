@@ -52,6 +52,8 @@ def test_wiggling_inside_cells_keeps_the_configuration(nist, seed, steps):
     for p, q in zip(base[:-1], base[1:], strict=True):
         # detour via random points of the cell holding the segment's midpoint (convex: the
         # detour stays inside it, so no fixture is crossed)
+        # (cells of the corners backend hold fixture wedges at their corners: the detour
+        # keeps clear of the fixtures too)
         mid = 0.5 * (p + q)
         v = int(locator_for(g).locate(mid[None])[0])
         if v >= 0:
@@ -59,9 +61,17 @@ def test_wiggling_inside_cells_keeps_the_configuration(nist, seed, steps):
             for _ in range(int(rng.integers(0, 3))):
                 w = rng.dirichlet(np.ones(len(cell.vertices_m)))
                 inner = 0.98 * (w @ cell.vertices_m) + 0.02 * cell.centroid_m
-                wiggled.append(inner)
+                if _clear(g, wiggled[-1], inner) and _clear(g, inner, q):
+                    wiggled.append(inner)
         wiggled.append(q)
     assert encode(np.array(wiggled), g).vertices == config.vertices
+
+
+def _clear(g, p: np.ndarray, q: np.ndarray) -> bool:
+    """The segment p-q keeps out of every fixture piece (checked at 1 mm steps)."""
+    steps = max(int(np.linalg.norm(q - p) / 1e-3), 2)
+    points = p + (q - p) * np.linspace(0.0, 1.0, steps)[:, None]
+    return all((piece.signed_distance_bound(points) > 1e-4).all() for _, piece in g.fixture_pieces)
 
 
 def test_slack_is_reduced_but_kept(nist):
@@ -261,13 +271,13 @@ def test_compiled_walk_handles_the_bundled_cables(nist):
         _same_encoding(encode(points, g), encode(points, g, options=STEP_BY_STEP))
 
 
-def test_step_by_step_path_still_resolves_what_the_kernel_hands_back(nist):
-    # an end 1 mm inside a post is in no cell: the kernel hands the cable back, the
+def test_step_by_step_path_still_resolves_what_the_kernel_hands_back(nist_layered):
+    # an end 1 mm inside a post is in no exact cell: the kernel hands the cable back, the
     # step-by-step encoder resolves it within the perception tolerance
     from polyroute.encoding import _compiled_walk
 
     noisy = np.array([[-0.15, -0.05, R], [-0.136, 0.0, R]])  # post_4: radius 7 mm at x = -0.13
-    g = nist.graph
+    g = nist_layered.graph
     assert _compiled_walk(noisy, g, locator_for(g), EncodeOptions()) is None
     _same_encoding(encode(noisy, g), encode(noisy, g, options=STEP_BY_STEP))
 
