@@ -2,16 +2,20 @@
 
 - ``modified``: the paper's modified edit distance (:func:`polyroute.plan_route`: the outside
   rule, tunnel costs ``1 + 2 min(k, L - 1 - k)`` with ``tunnel_costs="paper"``, none with
-  ``"unit"``), its first non-keep action mapped to pick-and-place steps by
-  :func:`polyroute.manipulation_plan`.
+  ``"unit"``) chooses what to change; one decision is a realisable move
+  (:mod:`polyroute.moves`: re-lay a block of the alignment, move an end, thread a tunnel), the
+  one lowering the distance most per elementary step. The policy remembers, per trial, which
+  moves it tried on which configuration: it never repeats one there, and when the cable comes
+  back to the configuration of two decisions ago (the last move was undone) it takes the
+  next-best move.
 - ``plain``: the plain Levenshtein distance (unit costs, no outside rule: any two ``-1`` match),
   implemented here with its backtrace; its first action is mapped the same way.
 - ``naive``: the paper's naive plan: undo everything (drag each part of the cable that is on the
   board off it), then lay the goal element by element from one end.
 
-The manipulation stage expands every action on a tunnel element into its elementary steps (free
-the nearer end, the tunnel move, lay the end back) whatever the policy's costs: the physics
-needs them. One decision is one edit action and its elementary steps.
+For ``plain`` the manipulation stage expands every action on a tunnel element into its elementary
+steps (free the nearer end, the tunnel move, lay the end back): the physics needs them. One
+``plain`` decision is one edit action and its elementary steps.
 """
 
 from __future__ import annotations
@@ -26,6 +30,13 @@ from polyroute.encoding import Configuration
 from polyroute.errors import PolyrouteError
 from polyroute.graph import SpatialGraph
 from polyroute.manipulation import manipulation_plan
+from polyroute.moves import (
+    TIER_END_INSTEAD,
+    TIER_OTHER_DIRECTION,
+    SymbolicMove,
+    candidate_moves,
+    realise,
+)
 from polyroute.routing import EditAction, EditPlan, edit_distance, plan_route
 from polyroute.sequences import OUTSIDE
 
@@ -55,6 +66,8 @@ class Step:
             step starts (``pick_m`` is then only where it was when planned), else ``None``.
         hold_m: world points on the kept elements next to the pick (the manipulation stage's
             fixed points) that helper grippers hold still during the step.
+        via_m: (3,) world points to carry the grasped point through before the place.
+        predicted: the configuration the step should give (moves of the ``modified`` policy).
     """
 
     phase: str
@@ -65,6 +78,8 @@ class Step:
     tunnel: bool = False
     pick_end: str | None = None
     hold_m: tuple[np.ndarray, ...] = ()
+    via_m: tuple[np.ndarray, ...] = ()
+    predicted: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,7 +91,10 @@ class Decision:
         policy_cost: the policy's own distance to the goal (its plan's cost).
         route_time_s: time of the routing (edit distance and backtrace) alone [s].
         plan_time_s: routing plus mapping to pick and place points [s].
-        action: the edit action chosen (``None`` for naive steps).
+        action: the edit action chosen (``None`` for naive steps; for a move, its first
+            non-keep action).
+        move: the move done (``modified``): kind, end, ranges, predicted result and distance.
+        alternative: why the policy did not take its first choice (empty when it did).
     """
 
     steps: tuple[Step, ...]
@@ -84,16 +102,77 @@ class Decision:
     route_time_s: float
     plan_time_s: float
     action: EditAction | None = None
+    move: dict[str, object] | None = None
+    alternative: str = ""
+
+
+@dataclass
+class MoveMemory:
+    """What the ``modified`` policy tried in one trial.
+
+    Attributes:
+        tried: ``(configuration, move key, variant)`` of every decision.
+        history: the configuration of every decision, in order.
+    """
+
+    tried: set[tuple] = field(default_factory=set)
+    history: list[tuple[int, ...]] = field(default_factory=list)
+
+    def choose(
+        self, configuration: tuple[int, ...], moves: list[SymbolicMove]
+    ) -> tuple[SymbolicMove, int, str]:
+        """The best move not tried on ``configuration``, its place variant, and why not the first.
+
+        On a 2-cycle (``configuration`` is the one of two decisions ago: the last move undid
+        the one before) moves predicted to give the undone configuration are left out too.
+        When every move was tried here, the best one again with its place point elsewhere in
+        the target cell (variant 1, 2, ...).
+        """
+        history = self.history
+        undone = len(history) >= 2 and history[-2] == configuration != history[-1]
+        avoid = history[-1] if undone else None
+        first = moves[0]
+        for variant in range(0, 64):
+            for move in moves:
+                if (configuration, move.key, variant) in self.tried:
+                    continue
+                if avoid is not None and move.result == avoid and variant == 0:
+                    continue
+                return move, variant, _why(first, move, variant, undone)
+        return first, 0, "every move and place variant tried here: first choice again"
+
+    def remember(self, configuration: tuple[int, ...], move: SymbolicMove, variant: int) -> None:
+        """Record a decision."""
+        self.tried.add((configuration, move.key, variant))
+        self.history.append(configuration)
+
+
+def _why(first: SymbolicMove, chosen: SymbolicMove, variant: int, undone: bool) -> str:
+    if chosen is first and variant == 0:
+        return ""
+    cause = "2-cycle (last move undone)" if undone else "repeat (first choice tried here)"
+    if variant:
+        taken = f"place point elsewhere in the cell (variant {variant})"
+    elif chosen.tier == TIER_OTHER_DIRECTION and first.tier != TIER_OTHER_DIRECTION:
+        taken = "the other cable direction"
+    elif chosen.tier == TIER_END_INSTEAD and first.kind == "stretch":
+        taken = "an end move instead of a stretch re-lay"
+    elif chosen.tier == TIER_END_INSTEAD:
+        taken = "an end move over more blocks"
+    else:
+        taken = "another block"
+    return f"{cause}: {taken}"
 
 
 @dataclass
 class PolicyState:
-    """Per-trial memory of a stateful policy (naive)."""
+    """Per-trial memory of a stateful policy (naive's phase, modified's tried moves)."""
 
     phase: str = "undo"
     next_goal: int = 0
     rounds: int = 0
     extra: dict[str, object] = field(default_factory=dict)
+    moves: MoveMemory = field(default_factory=MoveMemory)
 
 
 def matches(current: Configuration, goal: Configuration) -> bool:
@@ -124,7 +203,7 @@ def decide(
         plan = plan_route(
             current.vertices, goal.vertices, graph=graph if tunnel_costs == "paper" else None
         )
-        return _first_action(plan, current, goal, graph, start)
+        return _move_decision(plan, current, goal, graph, state, start)
     if policy == "plain":
         start = time.perf_counter()
         plan = plain_levenshtein_plan(current.vertices, goal.vertices)
@@ -132,6 +211,79 @@ def decide(
     if policy == "naive":
         return _naive(current, goal, graph, state)
     raise PolicyError(f"unknown policy {policy!r}; valid policies: {', '.join(POLICIES)}")
+
+
+def _move_decision(
+    plan: EditPlan,
+    current: Configuration,
+    goal: Configuration,
+    graph: SpatialGraph,
+    state: PolicyState,
+    start: float,
+) -> Decision:
+    """The best realisable move not tried on this configuration, as steps."""
+    routed = time.perf_counter()
+    moves = candidate_moves(plan, graph)
+    if not moves:
+        return Decision((), int(plan.cost), routed - start, time.perf_counter() - start)
+    configuration = tuple(current.vertices)
+    chosen, variant, why = state.moves.choose(configuration, moves)
+    state.moves.remember(configuration, chosen, variant)
+    move = realise(chosen, graph, current=current, goal=goal, variant=variant)
+    steps = tuple(
+        Step(
+            phase=s.phase,
+            kind=chosen.kind,
+            pick_m=np.array(s.pick.position_m, dtype=float),
+            place_m=np.array(s.place.position_m, dtype=float),
+            place_tangent=None if s.place.tangent is None else np.array(s.place.tangent),
+            tunnel=s.tunnel,
+            pick_end=s.pick_end,
+            hold_m=s.hold_m,
+            via_m=s.via_m,
+            predicted=s.result,
+        )
+        for s in move.steps
+    )
+    summary = {
+        "kind": chosen.kind,
+        "end": chosen.end,
+        "reversed": chosen.reversed,
+        "current_range": [chosen.i1, chosen.i2],
+        "goal_range": [chosen.j1, chosen.j2],
+        "variant": variant,
+        "predicted": list(chosen.result),
+        "predicted_distance": chosen.distance,
+    }
+    return Decision(
+        steps,
+        int(plan.cost),
+        routed - start,
+        time.perf_counter() - start,
+        _first_edit(plan, chosen),
+        summary,
+        why,
+    )
+
+
+def _first_edit(plan: EditPlan, move: SymbolicMove) -> EditAction | None:
+    """The move's first non-keep action, in the plan's alignment when it has the same goal."""
+    if move.reversed == plan.reversed:
+        for index, (op, i, j, _) in enumerate(plan.alignment.tolist()):
+            inside = (move.i1 <= i < move.i2) if i >= 0 else (move.j1 <= j < move.j2)
+            if op and inside:
+                return plan.action(index)
+    i = move.i1 if move.i1 < move.i2 else None
+    j = move.j1 if move.j1 < move.j2 else None
+    op = "replace" if i is not None and j is not None else ("remove" if j is None else "insert")
+    return EditAction(
+        op,  # type: ignore[arg-type]
+        i,
+        j,
+        None if i is None else move.current[i],
+        None if j is None else move.goal[j],
+        1,
+    )
 
 
 def _first_action(

@@ -12,6 +12,7 @@ import os
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
+from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any, Literal, TextIO
 
@@ -50,6 +51,12 @@ class Iteration:
         plan_time_s: routing plus mapping to pick and place points [s].
         sim_time_s: simulated time of the steps [s].
         sim_wall_time_s: wall time the simulator took for them [s].
+        move: the move done (``modified`` policy): ``kind``, ``end``, ``reversed``,
+            ``current_range``, ``goal_range``, ``variant``, ``predicted`` (configuration) and
+            ``predicted_distance``; ``None`` for the other policies.
+        alternative: why the policy did not take its first choice (a repeat on an unchanged
+            configuration, a 2-cycle) and what it took instead; empty when it did, and in
+            records written before this field existed.
     """
 
     index: int
@@ -63,6 +70,13 @@ class Iteration:
     plan_time_s: float | None = None
     sim_time_s: float = 0.0
     sim_wall_time_s: float = 0.0
+    move: dict[str, Any] | None = None
+    alternative: str = ""
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Iteration:
+        """Rebuild an iteration; fields a record lacks (older records) take their defaults."""
+        return cls(**{k: v for k, v in data.items() if k in _ITERATION_FIELDS})
 
 
 @dataclass(frozen=True)
@@ -132,8 +146,11 @@ class TrialRecord:
     def from_json(cls, data: dict[str, Any]) -> TrialRecord:
         """Rebuild a record from :meth:`to_json`."""
         fields = dict(data)
-        fields["iterations"] = [Iteration(**it) for it in fields.get("iterations", [])]
+        fields["iterations"] = [Iteration.from_json(it) for it in fields.get("iterations", [])]
         return cls(**fields)
+
+
+_ITERATION_FIELDS = frozenset(f.name for f in dataclass_fields(Iteration))
 
 
 class RecordWriter:
