@@ -30,8 +30,18 @@ def portal_point(graph: SpatialGraph, u: int, v: int, *, height_m: float) -> np.
     cells = [graph.cells[w] for w in (u, v) if w != OUTSIDE]
     floors = [transform_points(T_board_world, c.vertices_m)[:, 2].min() for c in cells]
     floor = max(floors)
+    top = centre[2]
     centre[2] = min(floor + height_m, centre[2]) if height_m > 0 else centre[2]
-    return transform_points(graph.T_world_board, centre[None])[0]
+    point = transform_points(graph.T_world_board, centre[None])[0]
+    if graph.cells_hold_fixtures:
+        # the portal's free part may start higher up (a face over a fixture's top): rise in
+        # 1 mm steps toward the free centre until the point is clear of the fixtures
+        for z in np.arange(centre[2], top + 1e-9, 1e-3):
+            centre[2] = z
+            point = transform_points(graph.T_world_board, centre[None])[0]
+            if _clear(graph, point, point, margin_m=height_m):
+                break
+    return point
 
 
 def outside_route(graph: SpatialGraph, from_m: np.ndarray, to_m: np.ndarray) -> np.ndarray:
@@ -113,7 +123,12 @@ def cable_through_walk(
             else:
                 points.append(graph.outside_point(before if before is not None else after))
         if k < len(portals):
+            if graph.cells_hold_fixtures and vertex != OUTSIDE:
+                points.extend(_around_corner(graph, points[-1], portals[k], walk[k], walk[k + 1]))
             points.append(portals[k])
+            if graph.cells_hold_fixtures and walk[k + 1] != OUTSIDE and k + 1 < len(walk):
+                after = cell_point(graph, walk[k + 1], height_m=height_m)
+                points.extend(_around_corner(graph, after, portals[k], walk[k + 1], vertex)[::-1])
     if len(points) == 1:  # one vertex: a short cable inside that cell (or beside the board)
         vertex = walk[0]
         target = (
@@ -125,6 +140,59 @@ def cable_through_walk(
         if np.allclose(points[0], points[1]):
             points[1] = points[0] + np.array([1e-4, 0.0, 0.0])
     return np.array(points)
+
+
+def _around_corner(
+    graph: SpatialGraph, cell_m: np.ndarray, portal_m: np.ndarray, inside: int, beyond: int
+) -> list[np.ndarray]:
+    """Points to pass between a cell point and a portal when the straight piece clips a fixture.
+
+    Cells of the ``corners`` backend hold fixture wedges at their corners; the detour steps
+    back from the portal into the cell along the portal's normal until both pieces are clear.
+    """
+    if _clear(graph, cell_m, portal_m):
+        return []
+    portal = graph.portal(inside, beyond)
+    into = -portal.normal if portal.u == inside else portal.normal
+    for back_m in (0.005, 0.01, 0.02, 0.04):
+        via = portal_m + back_m * into
+        if graph.cells[inside].contains(via[None])[0] and _clear(graph, cell_m, via):
+            if _clear(graph, via, portal_m):
+                return [via]
+    return _over_the_top(graph, cell_m, portal_m, graph.cells[inside], depth=6)
+
+
+def _over_the_top(
+    graph: SpatialGraph, p: np.ndarray, q: np.ndarray, cell: object, *, depth: int
+) -> list[np.ndarray]:
+    """Points between p and q lifted over the fixture tops in the way, staying in ``cell``.
+
+    A cable draped over a step; empty where no such lift helps.
+    """
+    if depth == 0 or _clear(graph, p, q):
+        return []
+    mid = 0.5 * (p + q)
+    up = graph.T_world_board[:3, 2]
+    for _, piece in graph.fixture_pieces:
+        if piece.signed_distance_bound(mid[None])[0] <= 1e-4:
+            rise = float((piece.vertices_m @ up).max() - mid @ up) + 0.003
+            mid = mid + max(rise, 0.0) * up
+    if not cell.contains(mid[None])[0]:  # type: ignore[attr-defined]
+        return []
+    return [
+        *_over_the_top(graph, p, mid, cell, depth=depth - 1),
+        mid,
+        *_over_the_top(graph, mid, q, cell, depth=depth - 1),
+    ]
+
+
+def _clear(graph: SpatialGraph, p: np.ndarray, q: np.ndarray, *, margin_m: float = 1e-4) -> bool:
+    """The segment p-q keeps ``margin_m`` away from every fixture piece (1 mm steps)."""
+    steps = max(int(np.linalg.norm(q - p) / 1e-3), 2)
+    points = p + (q - p) * np.linspace(0.0, 1.0, steps)[:, None]
+    return all(
+        (piece.signed_distance_bound(points) > margin_m).all() for _, piece in graph.fixture_pieces
+    )
 
 
 def random_walk(
