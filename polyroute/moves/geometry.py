@@ -149,6 +149,8 @@ class _Realiser:
                 place, via = self._staging(step), ()
             else:
                 place, via = self._end_place(step, offset, last)
+                if step.phase != "restore":
+                    via = (*self._retrace(step, pick.sample), *via)
         return MoveStep(
             step.phase, pick, pick_end, place, via, holds, step.result, step.distance, tunnel
         )
@@ -255,6 +257,30 @@ class _Realiser:
         place = PlacePoint(samples[k], self.places._tangent(k), g[element], "goal cable")
         return self._varied(place, element, last), (*through, *via)
 
+    def _retrace(self, step: SymbolicStep, tip: int) -> tuple[np.ndarray, ...]:
+        """Current samples from the grasped end (or the tunnel's far side) back to the anchor.
+
+        Carrying the end back along the cable's own path before laying it along the goal keeps
+        the dragged stretch on the sides of the fixtures it passes, instead of pulling it
+        across them in a straight line.
+        """
+        c, move = self.current, self.move
+        n = len(c.samples_m)
+        head = move.end == "head"
+        anchor = c.spans[move.i2][0] if head and move.i2 < len(c.vertices) else None
+        if not head and move.i1 > 0:
+            anchor = c.spans[move.i1 - 1][1] - 1
+        if step.phase == "thread":
+            a, b = c.spans[int(step.through)]  # type: ignore[arg-type]
+            tip = b if head else a - 1
+        if head:
+            stop = n if anchor is None else anchor
+            indices = range(tip, stop)
+        else:
+            stop = -1 if anchor is None else anchor
+            indices = range(tip, stop, -1)
+        return _thin(c.samples_m, c.arc_length_m, indices)
+
     def _through(self, step: SymbolicStep) -> list[np.ndarray]:
         """Points leading the end through the tunnel element ``step.through``, end side first."""
         c, i = self.current, int(step.through)  # type: ignore[arg-type]
@@ -284,13 +310,7 @@ class _Realiser:
 
     def _thinned(self, indices: range) -> tuple[np.ndarray, ...]:
         """Goal samples of ``indices`` about :data:`VIA_SPACING_M` apart (the first kept)."""
-        out, last = [], None
-        arc = self.goal_arc
-        for k in indices:
-            if last is None or abs(arc[k] - arc[last]) >= VIA_SPACING_M:
-                out.append(np.array(self.places.samples[k]))
-                last = k
-        return tuple(out)
+        return _thin(self.places.samples, self.goal_arc, indices)
 
     def _cell_place(self, vertex: int) -> PlacePoint:
         if vertex == OUTSIDE:
@@ -323,6 +343,16 @@ class _Realiser:
         return PlacePoint(
             self.places.samples[k], self.places._tangent(k), place.vertex, "goal cable"
         )
+
+
+def _thin(samples_m: np.ndarray, arc_m: np.ndarray, indices: range) -> tuple[np.ndarray, ...]:
+    """Samples of ``indices`` about :data:`VIA_SPACING_M` apart along the arc (the first kept)."""
+    out, last = [], None
+    for k in indices:
+        if last is None or abs(arc_m[k] - arc_m[last]) >= VIA_SPACING_M:
+            out.append(np.array(samples_m[k]))
+            last = k
+    return tuple(out)
 
 
 def _arc_middle(arc_m: np.ndarray, lo: int, hi: int) -> int:
