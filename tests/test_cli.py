@@ -21,7 +21,7 @@ def test_decompose_human_and_json(capsys):
     assert "cells" in out and "tunnel cells" in out
     assert main(["decompose", "nist_board", "--json", "--quiet"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["schema"] == 1 and doc["backend"] == "layered"
+    assert doc["schema"] == 1 and doc["backend"] == "corners"
     assert len(doc["cells"]) > 50
     assert {"u", "v", "area_m2", "centre_m"} <= set(doc["edges"][0])
     assert any(c["is_tunnel"] for c in doc["cells"])

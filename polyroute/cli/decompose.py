@@ -63,9 +63,14 @@ def run(args: argparse.Namespace) -> int:
         f"graph           {g.graph.number_of_nodes()} vertices (with -1), "
         f"{g.graph.number_of_edges()} edges, {len(g.neighbors(-1))} cells on the outside"
     )
+    held = (
+        "; the cells hold the fixture material around their corners (the corners backend)"
+        if d.report.get("cells_hold_fixtures")
+        else ""
+    )
     print(
         f"free volume     {d.free_volume_m3 * 1e6:.3f} cm^3; cells sum to "
-        f"{volumes.sum() * 1e6:.3f} cm^3"
+        f"{volumes.sum() * 1e6:.3f} cm^3{held}"
     )
     print(f"smallest cell   {volumes.min() * 1e6:.4f} cm^3, largest {volumes.max() * 1e6:.3f} cm^3")
     if "decompose_time_s" in d.report:
