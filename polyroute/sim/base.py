@@ -3,8 +3,9 @@
 A simulator holds one cable lying on the board among the fixtures. :meth:`CableSimulator.reset`
 lays it along given points and lets it settle, :meth:`CableSimulator.pick_and_place` grasps it
 at the segment nearest a pick point, carries that segment along a lift-transfer-lower
-trajectory, releases it and lets the cable settle, and :meth:`CableSimulator.cable_points` is
-what the encoder reads. Another engine plugs in by implementing this protocol.
+trajectory (or through given via points), releases it and lets the cable settle, and
+:meth:`CableSimulator.cable_points` is what the encoder reads. Another engine plugs in by
+implementing this protocol.
 """
 
 from __future__ import annotations
@@ -135,6 +136,7 @@ class CableSimulator(Protocol):
         *,
         place_tangent: np.ndarray | None = None,
         hold_m: Sequence[np.ndarray] = (),
+        via_m: Sequence[np.ndarray] = (),
     ) -> SimResult:
         """Grasp at ``pick_m``, carry the grasped point to ``place_m``, release, settle.
 
@@ -147,6 +149,10 @@ class CableSimulator(Protocol):
             hold_m: world points where helper grippers hold the cable still during the move
                 (the step's fixed points); engines may cap their number and skip holds the
                 move cannot respect.
+            via_m: world points [m] the gripper passes through in turn, in straight lines,
+                after the lift and before it lowers onto ``place_m`` (instead of the transfer
+                at the clearance height); they may be low, e.g. under a bridge deck to thread a
+                tunnel. Empty: the engine's own lift, transfer and lower.
         """
         ...
 

@@ -1,9 +1,10 @@
 """Fixtures seen from above: clearance heights and ways under tunnels for gripper paths.
 
 Each convex fixture piece becomes its footprint (the 2-D hull of its vertices in the board
-frame) with its height range. The simulator's gripper paths ask three things: is a point under
-(or within a margin of) a fixture, how tall are the fixtures near a straight path, and where to
-enter and leave the way under the fixture over a place point.
+frame) with its height range. The simulators' gripper paths ask four things: is a point under
+(or within a margin of) a fixture, how tall are the fixtures near a straight path, where to
+enter and leave the way under the fixture over a place point, and how high the gripper can lift
+before heading straight for a via point.
 """
 
 from __future__ import annotations
@@ -52,18 +53,99 @@ class Footprints:
     ) -> None:
         self.radius_m = float(cable_radius_m)
         self.items = tuple(_footprint(piece, T_board_world) for _, piece in pieces)
+        rows = max((len(f.equations) for f in self.items), default=1)
+        # every footprint's half-planes in one (pieces, rows, 3) array, padded with 0 x + 0 y - 1
+        self._planes = np.tile(np.array([0.0, 0.0, -1.0]), (len(self.items), rows, 1))
+        for k, f in enumerate(self.items):
+            self._planes[k, : len(f.equations)] = f.equations
+        self._z = np.array([[f.z_min_m, f.z_max_m] for f in self.items]).reshape(-1, 2)
+
+    @property
+    def heights_m(self) -> np.ndarray:
+        """(pieces, 2) bottom and top of every piece (board frame) [m]."""
+        return self._z
+
+    def bounds(self, xy: np.ndarray) -> np.ndarray:
+        """(pieces, N) largest half-plane value of every footprint at (N, 2) points."""
+        xy = np.atleast_2d(xy)
+        values = np.einsum("khj,sj->ksh", self._planes[:, :, :2], xy)
+        return (values + self._planes[:, None, :, 2]).max(axis=2)
 
     def covered(self, xy: np.ndarray, z_m: float, margin_m: float) -> bool:
         """A fixture piece lies above height ``z_m`` within ``margin_m`` of ``xy``."""
-        return any(f.z_max_m > z_m and f.distance_bound(xy)[0] <= margin_m for f in self.items)
+        if not self.items:
+            return False
+        near = self.bounds(xy)[:, 0] <= margin_m
+        return bool((near & (self._z[:, 1] > z_m)).any())
 
     def clear_height(self, a_xy: np.ndarray, b_xy: np.ndarray) -> float:
         """Top of the tallest fixture near the straight path from a to b (board frame) [m]."""
+        if not self.items:
+            return 0.0
         count = max(int(np.linalg.norm(b_xy - a_xy) / 0.005), 1) + 1
         path = np.linspace(a_xy, b_xy, count)
         margin = 2 * self.radius_m + 0.01
-        tops = [f.z_max_m for f in self.items if f.distance_bound(path).min() <= margin]
-        return max(tops, default=0.0)
+        near = self.bounds(path).min(axis=1) <= margin
+        return float(self._z[near, 1].max()) if near.any() else 0.0
+
+    def clear_segment(self, a: np.ndarray, b: np.ndarray, margin_m: float) -> bool:
+        """The straight segment a-b (board frame) keeps ``margin_m`` from every piece.
+
+        Each piece counts as the prism of its footprint over its height range; points within
+        2 mm of the ends are not tested (a cable point may touch a fixture).
+        """
+        length = float(np.linalg.norm(b - a))
+        if length <= 0.004 or not self.items:
+            return True
+        f = np.arange(0.002, length - 0.002, 0.002) / length
+        path = a + f[:, None] * (b - a)
+        values = self.bounds(path[:, :2])
+        z = path[:, 2]
+        hit = (
+            (values <= margin_m)
+            & (z >= self._z[:, :1] - margin_m)
+            & (z <= self._z[:, 1:] + margin_m)
+        )
+        return not bool(hit.any())
+
+    def lift_height(self, grasp: np.ndarray, first: np.ndarray, top_m: float) -> float:
+        """Highest lift above ``grasp`` (at most ``top_m``) with a clear way on to ``first``.
+
+        Tries ``top_m`` and seven heights down toward the grasp: the lift straight up and the
+        straight line from there to ``first`` must both keep half a cable radius from every
+        piece (:meth:`clear_segment`); the grasp's own height when none does (board frame).
+        """
+        margin = 0.5 * self.radius_m
+        for z in np.linspace(top_m, grasp[2], 9)[:-1]:
+            lifted = np.array([grasp[0], grasp[1], z])
+            if self.clear_segment(grasp, lifted, margin) and self.clear_segment(
+                lifted, first, margin
+            ):
+                return float(z)
+        return float(grasp[2])
+
+    def via_waypoints(
+        self,
+        grasp: np.ndarray,
+        vias: Sequence[np.ndarray],
+        place: np.ndarray,
+        *,
+        min_lift_m: float,
+        clearance_m: float,
+    ) -> np.ndarray:
+        """Board-frame waypoints grasp, lift, via points, place of a path through ``vias``.
+
+        The lift goes up to ``clearance_m`` above the fixtures near the route (at least
+        ``min_lift_m`` above the grasp), lower when the way on to the first via point needs it
+        (:meth:`lift_height`); via points are kept at least a cable radius above the board.
+        """
+        r = self.radius_m
+        vias = [np.array([v[0], v[1], max(float(v[2]), r)]) for v in vias]
+        route = [grasp, *vias, place]
+        tops = max(self.clear_height(a[:2], b[:2]) for a, b in zip(route, route[1:], strict=False))
+        top = max(grasp[2] + min_lift_m, tops + clearance_m + r)
+        z = self.lift_height(grasp, vias[0], top)
+        return np.array([grasp, [grasp[0], grasp[1], z], *vias, place], dtype=float)
 
     def passage(
         self, place: np.ndarray, pick: np.ndarray, tangent: np.ndarray | None

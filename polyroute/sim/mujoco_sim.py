@@ -17,6 +17,8 @@ place tangent, lower to the place point, release, settle. A place point under a 
 tunnel) is reached by lowering beside the fixture, on the side facing the pick, and sliding
 horizontally along the place tangent through the opening and out of its far side, where the
 cable is released: the cable is led through the tunnel, never through the fixture's geometry.
+Given via points, the gripper lifts (as high as the way on to the first one allows), passes
+through them in straight lines and lowers onto the place point: they are the way.
 """
 
 from __future__ import annotations
@@ -147,12 +149,15 @@ class MujocoCableSimulator:
         *,
         place_tangent: np.ndarray | None = None,
         hold_m: Sequence[np.ndarray] = (),
+        via_m: Sequence[np.ndarray] = (),
     ) -> SimResult:
         """Grasp the segment nearest ``pick_m``, carry it to ``place_m``, release, settle.
 
         ``hold_m``: up to :data:`MAX_HOLDS` points where helper grippers hold the cable still
         during the move (the paper's second and third arm on the fixed points); a hold on or
-        next to the grasped segment is left out.
+        next to the grasped segment is left out. ``via_m``: world points the gripper passes
+        through in straight lines after the lift, then it lowers onto ``place_m`` (no transfer
+        at the clearance height, no tunnel passage: the via points are the way).
 
         Raises:
             SimulationError: no cable yet, malformed points, too many holds, or the simulation
@@ -163,6 +168,7 @@ class MujocoCableSimulator:
         pick = _point(pick_m, "pick_m")
         place = _point(place_m, "place_m")
         holds = [_point(h, "hold_m") for h in hold_m]
+        vias = [_point(v, "via_m") for v in via_m]
         if len(holds) > MAX_HOLDS:
             raise SimulationError(f"at most {MAX_HOLDS} hold points, got {len(holds)}")
         model, data = self._model, self._data
@@ -177,7 +183,7 @@ class MujocoCableSimulator:
         model.eq_data[k, 0:3] = (offset, 0.0, 0.0)  # the grasped point in the segment frame
         data.eq_active[k] = 1
         tangent = None if place_tangent is None else np.asarray(place_tangent, float).reshape(3)
-        waypoints, turn_leg = self._trajectory(grasp, place, pick, tangent)
+        waypoints, turn_leg = self._trajectory(grasp, place, pick, tangent, vias)
         held_welds = self._hold(holds, k, offset, waypoints)
         yaw = self._yaw_change(body, place_tangent)
         self._follow(waypoints, turn_leg, quat0, yaw)
@@ -375,6 +381,7 @@ class MujocoCableSimulator:
         place_world: np.ndarray,
         pick_world: np.ndarray,
         tangent_world: np.ndarray | None,
+        vias_world: Sequence[np.ndarray] = (),
     ) -> tuple[np.ndarray, int]:
         """World waypoints from the grasp to the release, and the index of the transfer leg."""
         o, r = self.options, float(self._cable.radius_m)
@@ -383,6 +390,12 @@ class MujocoCableSimulator:
             transform_points(T, p[None])[0] for p in (grasp_world, place_world, pick_world)
         )
         place[2] = max(place[2], r) + o.place_lift_m
+        if vias_world:
+            vias = transform_points(T, np.array(vias_world, dtype=float))
+            points = self._footprints.via_waypoints(
+                grasp, vias, place, min_lift_m=o.min_lift_m, clearance_m=o.clearance_m
+            )
+            return transform_points(self.T_world_board, points), 1
         tangent = None if tangent_world is None else T[:3, :3] @ tangent_world
         covered = self._footprints.covered(place[:2], place[2], r)
         entry, exit_ = self._footprints.passage(place, pick, tangent) if covered else (None, None)
