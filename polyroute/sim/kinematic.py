@@ -1,0 +1,425 @@
+"""Kinematic cable engine: a pick and place does what it says.
+
+The paper's assumption made explicit, and the deterministic reference the physics is compared
+against. The cable is an inextensible rope, a polyline of nodes about ``segment_m`` apart, moved
+quasi-statically (2.5-D: it lies on the board or on fixture tops, it is lifted only where the
+gripper holds it up); everything happens in the board frame (the board top is ``z = 0``):
+
+- **Fixtures** are the convex fixture pieces, inflated by the cable radius: a node centre outside
+  them keeps the cable outside the fixtures. A piece standing on the board and taller than
+  ``tall_m`` is *tall* (a post, a clip wall, a bridge leg); one standing on the board and lower
+  is *low* (a clip base); one with free space under it is a *deck* (a bridge deck).
+- **Reset** resamples the polyline to the node count of its length and settles it.
+- **Pick and place** grasps the node nearest the pick point (moved onto the nearest point of the
+  polyline), carries it along the gripper path in steps of at most ``step_m``, and after each
+  step drags the rest minimally: outward from the grasp, a node farther than the rest length
+  from its inner neighbour is pulled along the line to it (slack never pushes), then pushed out
+  of the inflated fixtures and above the board. Held nodes (``hold_m``) never move; the rope
+  between a held node and the grasp, once taut, holds the grasp back (``place_error_m``). With
+  a place tangent the next nodes are laid along it where free. The gripper holds the grasped
+  node while the rest settles, then lets go and the cable settles again.
+- **Settle** drops every node to its support (the board, a low piece's top, a deck's top when
+  the node is above it); nodes over a tall piece slide off it horizontally first, a run of
+  them to one side; then relaxes the segments back to the rest length with the nodes and
+  segment midpoints pushed out of the inflated fixtures. A cable whose centre line still passes
+  through a fixture is a :class:`~polyroute.sim.base.SimulationError` naming the fixture.
+
+The gripper path is the MuJoCo engine's (:mod:`polyroute.sim.footprints`): lift, transfer above
+the fixtures near the path, lower; a place under a fixture is reached through its passage; via
+points replace the transfer. ``sim_time_s`` is the path length over the gripper speed. The
+numba kernels (:mod:`polyroute.sim.kinematic_kernels`) load on the first simulator built.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from polyroute.decomposition.base import ConvexCell
+from polyroute.lazy import lazy_module
+from polyroute.scene import WorkCell
+from polyroute.sim.base import CableParams, SimOptions, SimResult, SimulationError
+from polyroute.sim.footprints import Footprints
+from polyroute.transforms import inverse, transform_points
+
+_kernels = lazy_module("polyroute.sim.kinematic_kernels")
+
+
+@dataclass(frozen=True)
+class KinematicOptions:
+    """Resolution and tolerances of the kinematic engine.
+
+    Attributes:
+        segment_m: rest length aimed at between two nodes [m]; a cable of length ``L`` gets
+            ``round(L / segment_m)`` segments (at least 2).
+        step_m: longest gripper move between two drags of the cable [m].
+        tall_m: a piece standing on the board and taller than this is tall: a cable dropped
+            on it slides off [m].
+        standing_m: a piece whose bottom is within this of the board stands on it [m].
+        lay_nodes: nodes laid along the place tangent after the grasp.
+        settle_rounds: drops of one settle, each followed by a relaxation.
+        relax_iterations: most relaxation sweeps after a drop.
+        length_tol_m: a relaxation stops once every segment is this close to rest [m].
+        max_node_depth_m: a settled node deeper than this in an inflated fixture is an error
+            [m].
+        grid_cell_m: cell size of the grid that finds the fixtures near a point [m].
+    """
+
+    segment_m: float = 0.0045
+    step_m: float = 0.001
+    tall_m: float = 0.01
+    standing_m: float = 0.001
+    lay_nodes: int = 3
+    settle_rounds: int = 2
+    relax_iterations: int = 15
+    length_tol_m: float = 1e-4
+    max_node_depth_m: float = 5e-4
+    grid_cell_m: float = 0.01
+
+
+class KinematicCableSimulator:
+    """A :class:`~polyroute.sim.base.CableSimulator` without physics (see the module docstring).
+
+    Args:
+        scene: the work cell (board pose, cable radius).
+        fixture_pieces: convex fixture pieces ``(name, cell)`` in the world frame, e.g.
+            ``graph.fixture_pieces``.
+        cable: cable model (``radius_m=None``: the scene's ``cable_radius_m``); only the radius
+            is used, the node count follows from the cable's length.
+        options: gripper options (``gripper_speed_m_s``, ``clearance_m``, ``min_lift_m``).
+        kinematic: resolution and tolerances of this engine.
+    """
+
+    def __init__(
+        self,
+        scene: WorkCell,
+        fixture_pieces: Sequence[tuple[str, ConvexCell]],
+        *,
+        cable: CableParams | None = None,
+        options: SimOptions | None = None,
+        kinematic: KinematicOptions | None = None,
+    ) -> None:
+        cable = cable or CableParams()
+        if cable.radius_m is None:
+            cable = replace(cable, radius_m=float(scene.cable_radius_m))
+        if not cable.radius_m or cable.radius_m <= 0:
+            raise SimulationError(f"cable radius must be positive, got {cable.radius_m}")
+        self._cable = cable
+        self.options = options or SimOptions()
+        self.kinematic = kinematic or KinematicOptions()
+        if self.kinematic.segment_m <= 0 or self.kinematic.step_m <= 0:
+            raise SimulationError("segment_m and step_m must be positive lengths [m]")
+        self.T_world_board = np.array(scene.T_world_board, dtype=float)
+        self._T_board_world = inverse(self.T_world_board)
+        self._names = tuple(name for name, _ in fixture_pieces)
+        radius = float(cable.radius_m)
+        self._footprints = Footprints(fixture_pieces, self._T_board_world, radius)
+        self._geometry, self._shapes = _fixture_arrays(
+            [piece for _, piece in fixture_pieces], self._T_board_world, radius, self.kinematic
+        )
+        self._k = _kernels()
+        self._nodes: np.ndarray | None = None
+        self._rest_m = 0.0
+        self._length_m = 0.0
+
+    # -- the protocol -------------------------------------------------------------------------
+
+    @property
+    def cable(self) -> CableParams:
+        """The cable model in use: radius resolved, ``segments`` of the current cable."""
+        return self._cable
+
+    @property
+    def length_m(self) -> float:
+        """Rest length of the current cable [m] (0 before the first reset)."""
+        return self._length_m
+
+    @property
+    def segment_length_m(self) -> float:
+        """Rest length of one segment [m] (0 before the first reset)."""
+        return self._rest_m
+
+    def reset(self, points_m: np.ndarray, *, settle: bool = True) -> SimResult:
+        """Lay a cable of the polyline's length along ``points_m`` (world [m]), then settle.
+
+        Raises:
+            SimulationError: the points are not a finite (N, 3) polyline of positive length, or
+                the settled cable passes through a fixture.
+        """
+        start = time.perf_counter()
+        points = np.asarray(points_m, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+            raise SimulationError(f"cable points must have shape (N >= 2, 3), got {points.shape}")
+        if not np.isfinite(points).all():
+            raise SimulationError("cable points must be finite numbers [m]")
+        board = transform_points(self._T_board_world, points)
+        steps = np.linalg.norm(np.diff(board, axis=0), axis=1)
+        length = float(steps.sum())
+        if length <= 10 * self._cable.radius_m:
+            raise SimulationError(
+                f"a {length:.4f} m cable is too short for a {self._cable.radius_m} m radius"
+            )
+        segments = max(int(round(length / self.kinematic.segment_m)), 2)
+        arc = np.concatenate([[0.0], np.cumsum(steps)])
+        keep = np.concatenate([[True], steps > 0])
+        s = np.linspace(0.0, length, segments + 1)
+        nodes = np.column_stack([np.interp(s, arc[keep], board[keep][:, k]) for k in range(3)])
+        self._nodes = np.ascontiguousarray(nodes)
+        self._rest_m = length / segments
+        self._length_m = length
+        self._cable = replace(self._cable, segments=segments)
+        if settle:
+            pinned = np.zeros(len(nodes), dtype=np.bool_)
+            self._k.push_all(self._nodes, pinned, *self._geometry, self._radius)
+            self._settle(pinned, anchor=segments // 2)
+        return SimResult(0.0, time.perf_counter() - start, settle, 0.0)
+
+    def pick_and_place(
+        self,
+        pick_m: np.ndarray,
+        place_m: np.ndarray,
+        *,
+        place_tangent: np.ndarray | None = None,
+        hold_m: Sequence[np.ndarray] = (),
+        via_m: Sequence[np.ndarray] = (),
+    ) -> SimResult:
+        """Grasp the cable nearest ``pick_m``, carry it to ``place_m``, release, settle.
+
+        Args:
+            pick_m: (3,) world point; the node nearest the polyline point nearest it is grasped
+                (moved onto that point).
+            place_m: (3,) world point where the grasped node is put down [m].
+            place_tangent: (3,) world direction to lay the next nodes along, or ``None``.
+            hold_m: world points whose nearest nodes are held still (any number; one on the
+                grasped node is left out).
+            via_m: world points the gripper passes through in straight lines after the lift,
+                instead of the transfer (e.g. low, under a bridge deck, to thread a tunnel).
+
+        Raises:
+            SimulationError: no cable yet, malformed points, or the settled cable passes
+                through a fixture.
+        """
+        nodes = self._require_cable()
+        start = time.perf_counter()
+        to_board = self._T_board_world
+        pick, place = (
+            _board_point(to_board, p, name)
+            for p, name in ((pick_m, "pick_m"), (place_m, "place_m"))
+        )
+        holds = [_board_point(to_board, h, "hold_m") for h in hold_m]
+        vias = [_board_point(to_board, v, "via_m") for v in via_m]
+        tangent = None
+        if place_tangent is not None:
+            tangent = to_board[:3, :3] @ _point(place_tangent, "place_tangent")
+        segment, t, grasp_point, pick_error = _nearest_on_polyline(nodes, pick)
+        grasp = segment + 1 if t >= 0.5 else segment
+        nodes[grasp] = grasp_point
+        pinned = np.zeros(len(nodes), dtype=np.bool_)
+        for hold in holds:
+            k = int(np.argmin(np.linalg.norm(nodes - hold, axis=1)))
+            pinned[k] = k != grasp
+        path = self._path(grasp_point, place, pick, tangent, vias)
+        k, geometry, radius, rest = self._k, self._geometry, self._radius, self._rest_m
+        step = self.kinematic.step_m
+        walked = k.drag(nodes, grasp, path, step, pinned, rest, *geometry, radius)
+        flat = None if tangent is None else np.array([tangent[0], tangent[1], 0.0])
+        if flat is not None and np.linalg.norm(flat) > 1e-9:
+            flat /= np.linalg.norm(flat)
+            k.lay(nodes, grasp, flat, self.kinematic.lay_nodes, pinned, rest, *geometry, radius)
+        place_error = float(np.linalg.norm(nodes[grasp] - path[-1]))
+        pinned[grasp] = True  # the grippers hold on until the rest lies still, then let go
+        self._settle(pinned, anchor=grasp)
+        return SimResult(
+            sim_time_s=walked / self.options.gripper_speed_m_s,
+            wall_time_s=time.perf_counter() - start,
+            at_rest=True,
+            max_speed_m_s=0.0,
+            picked_segment=segment,
+            pick_error_m=pick_error,
+            place_error_m=place_error,
+        )
+
+    def settle(self, *, max_time_s: float | None = None) -> SimResult:
+        """Drop and relax the cable (``max_time_s`` is ignored: a settle takes no time)."""
+        self._require_cable()
+        start = time.perf_counter()
+        self._settle(np.zeros(len(self._nodes), dtype=np.bool_), anchor=len(self._nodes) // 2)
+        return SimResult(0.0, time.perf_counter() - start, True, 0.0)
+
+    def cable_points(self) -> np.ndarray:
+        """(segments + 1, 3) world points: the nodes of the cable [m]."""
+        return transform_points(self.T_world_board, self._require_cable())
+
+    # -- inside -------------------------------------------------------------------------------
+
+    @property
+    def _radius(self) -> float:
+        return float(self._cable.radius_m)
+
+    def _require_cable(self) -> np.ndarray:
+        if self._nodes is None:
+            raise SimulationError("no cable in the simulator yet: call reset(points) first")
+        return self._nodes
+
+    def _settle(self, pinned: np.ndarray, *, anchor: int) -> None:
+        """Drop and relax, then exact rest lengths outward from node ``anchor``; check."""
+        o = self.kinematic
+        self._k.settle(
+            self._nodes,
+            pinned,
+            anchor,
+            self._rest_m,
+            *self._geometry,
+            *self._shapes,
+            self._radius,
+            o.settle_rounds,
+            o.relax_iterations,
+            o.length_tol_m,
+        )
+        self._check()
+
+    def _check(self) -> None:
+        """Raise when a node is in an inflated fixture or a segment passes through a fixture."""
+        nodes = self._nodes
+        depth, which, piece = self._k.deepest(nodes, *self._geometry)
+        if depth > self.kinematic.max_node_depth_m:
+            self._fail(piece, nodes[which], f"node {which} is {depth * 1e3:.2f} mm in")
+        middles = np.ascontiguousarray(0.5 * (nodes[1:] + nodes[:-1]))
+        depth, which, piece = self._k.deepest(middles, *self._geometry)
+        if depth > self._radius:
+            self._fail(piece, middles[which], f"segment {which} passes through it")
+
+    def _fail(self, piece: int, point_board: np.ndarray, what: str) -> None:
+        world = transform_points(self.T_world_board, point_board[None])[0]
+        raise SimulationError(
+            f"the kinematic cable cannot be kept out of fixture {self._names[piece]!r}: {what} "
+            f"near {np.round(world, 4).tolist()} m (world frame)"
+        )
+
+    def _path(
+        self,
+        grasp: np.ndarray,
+        place: np.ndarray,
+        pick: np.ndarray,
+        tangent: np.ndarray | None,
+        vias: list[np.ndarray],
+    ) -> np.ndarray:
+        """Board-frame gripper waypoints: grasp, lift, transfer or via points, place."""
+        o, r, feet = self.options, self._radius, self._footprints
+        place = place.copy()
+        place[2] = max(place[2], r)
+        if vias:
+            path = feet.via_waypoints(
+                grasp, vias, place, min_lift_m=o.min_lift_m, clearance_m=o.clearance_m
+            )
+            return np.ascontiguousarray(path)
+        covered = feet.covered(place[:2], place[2], r)
+        entry, exit_ = feet.passage(place, pick, tangent) if covered else (None, None)
+        target = place if entry is None else entry
+        tail = [place] if entry is None else [entry, place] + ([] if exit_ is None else [exit_])
+        z = max(
+            grasp[2] + o.min_lift_m, feet.clear_height(grasp[:2], target[:2]) + o.clearance_m + r
+        )
+        z = max(min(z, self._headroom(grasp)), grasp[2])
+        points = [grasp, [grasp[0], grasp[1], z], [target[0], target[1], z], *tail]
+        return np.ascontiguousarray(np.array(points, dtype=float))
+
+    def _headroom(self, point: np.ndarray) -> float:
+        """Highest a grasp at ``point`` can be lifted straight up: under any piece above it."""
+        feet, r = self._footprints, self._radius
+        if not feet.items:
+            return np.inf
+        bottoms = feet.heights_m[:, 0]
+        over = (bottoms > point[2]) & (feet.bounds(point[:2])[:, 0] <= r)
+        return float(bottoms[over].min() - r - 1e-3) if over.any() else np.inf
+
+
+def _fixture_arrays(
+    pieces: Sequence[ConvexCell], T_board_world: np.ndarray, radius: float, o: KinematicOptions
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, np.ndarray]]:
+    """The kernels' geometry ``(planes, boxes, index, grid)`` and shapes ``(foot, info)``.
+
+    Board frame; see :mod:`polyroute.sim.kinematic_kernels`.
+    """
+    from scipy.spatial import ConvexHull
+
+    k = _kernels()
+    rows, feet, info, boxes = [], [], [], []
+    R, t = T_board_world[:3, :3], T_board_world[:3, 3]
+    for piece in pieces:
+        vertices = transform_points(T_board_world, piece.vertices_m)
+        normals = piece.equations[:, :3] @ R.T  # n_board = R_board_world n_world
+        offsets = piece.equations[:, 3] - normals @ t
+        z_min, z_max = float(vertices[:, 2].min()), float(vertices[:, 2].max())
+        standing = z_min <= o.standing_m
+        keep = ~(standing & (normals[:, 2] < -0.99))  # the board is under a standing piece
+        rows.append(np.column_stack([normals[keep], offsets[keep] - radius]))
+        hull = ConvexHull(vertices[:, :2])
+        feet.append(hull.equations)
+        kind = (k.TALL if z_max - z_min > o.tall_m else k.LOW) if standing else k.DECK
+        cx, cy = vertices[hull.vertices, :2].mean(axis=0)
+        info.append((kind, z_max, 0.5 * (z_min + z_max), cx, cy))
+        boxes.append(np.concatenate([vertices.min(axis=0) - radius, vertices.max(axis=0) + radius]))
+    planes = _padded(rows, [0.0, 0.0, 0.0, -1.0])
+    foot = _padded(feet, [0.0, 0.0, -1.0])
+    box_array = np.array(boxes, dtype=float).reshape(-1, 6)
+    index, grid = _grid(box_array, o.grid_cell_m)
+    info_array = np.array(info, dtype=float).reshape(-1, 5)
+    geometry = tuple(np.ascontiguousarray(a) for a in (planes, box_array, index, grid))
+    return geometry, (np.ascontiguousarray(foot), np.ascontiguousarray(info_array))
+
+
+def _padded(rows: list[np.ndarray], pad: list[float]) -> np.ndarray:
+    """(count, most rows, width) array of ``rows``, short ones padded with the row ``pad``."""
+    out = np.tile(
+        np.array(pad, dtype=float), (len(rows), max((len(r) for r in rows), default=1), 1)
+    )
+    for i, row in enumerate(rows):
+        out[i, : len(row)] = row
+    return out
+
+
+def _grid(boxes: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """``index`` (cell starts, then the pieces over each cell) and ``(x0, y0, cell, nx, ny)``."""
+    if not len(boxes):
+        return np.array([2, 2], dtype=np.int64), np.array([0.0, 0.0, cell_m, 1.0, 1.0])
+    lo, hi = boxes[:, :2].min(axis=0), boxes[:, 3:5].max(axis=0)
+    nx, ny = (np.floor((hi - lo) / cell_m).astype(int) + 1).tolist()
+    cells: list[list[int]] = [[] for _ in range(nx * ny)]
+    for k, box in enumerate(boxes):
+        ix0, iy0 = ((box[:2] - lo) // cell_m).astype(int)
+        ix1, iy1 = ((box[3:5] - lo) // cell_m).astype(int)
+        for iy in range(iy0, min(iy1, ny - 1) + 1):
+            for ix in range(ix0, min(ix1, nx - 1) + 1):
+                cells[iy * nx + ix].append(k)
+    starts = len(cells) + 1 + np.cumsum([0] + [len(c) for c in cells])
+    index = np.concatenate([starts, [k for c in cells for k in c]]).astype(np.int64)
+    return index, np.array([lo[0], lo[1], cell_m, nx, ny], dtype=float)
+
+
+def _nearest_on_polyline(
+    nodes: np.ndarray, point: np.ndarray
+) -> tuple[int, float, np.ndarray, float]:
+    """Segment, parameter along it, point and distance of the polyline point nearest ``point``."""
+    a, ab = nodes[:-1], np.diff(nodes, axis=0)
+    lengths = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.maximum(lengths, 1e-18), 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    dist = np.linalg.norm(closest - point, axis=1)
+    k = int(np.argmin(dist))
+    return k, float(t[k]), closest[k].copy(), float(dist[k])
+
+
+def _point(value: Any, name: str) -> np.ndarray:
+    point = np.asarray(value, dtype=float).reshape(-1)
+    if point.shape != (3,) or not np.isfinite(point).all():
+        raise SimulationError(f"{name} must be a finite (3,) point [m], got {value!r}")
+    return point
+
+
+def _board_point(T_board_world: np.ndarray, value: Any, name: str) -> np.ndarray:
+    return transform_points(T_board_world, _point(value, name)[None])[0]
