@@ -23,6 +23,7 @@ from polyroute.progress import TerminalProgress
 
 POLICY_CHOICES = ("modified", "plain", "naive")
 COST_CHOICES = ("paper", "unit")
+ENGINE_CHOICES = ("mujoco", "kinematic")
 
 
 def register(subparsers: Any) -> None:
@@ -33,7 +34,8 @@ def register(subparsers: Any) -> None:
         description=(
             "Run closed-loop trials on SCENE: a random start cable, a random or hand-made goal, "
             "then route, do one action, perceive again until the goal matches or the action cap "
-            "is reached. Needs the sim extra (mujoco, dask, matplotlib)."
+            "is reached. Needs the sim extra (mujoco, dask, matplotlib); --engine kinematic needs "
+            "no mujoco."
         ),
     )
     parser.add_argument("scene", metavar="SCENE", help="scene file or folder, or a bundled name")
@@ -58,6 +60,13 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument(
         "--segments", type=int, default=None, help="capsules in the simulated cable (24)"
+    )
+    parser.add_argument(
+        "--engine",
+        choices=ENGINE_CHOICES,
+        default="mujoco",
+        help="cable simulator: mujoco (physics, default) or kinematic (a pick and place does "
+        "what it says: the deterministic reference, no physics, much faster)",
     )
     parser.add_argument(
         "--workers", type=int, default=None, help="local worker processes (default: CPU count)"
@@ -98,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
         cable=cable,
         hold_fixed_points=args.holds,
         cache_dir=None if args.cache_dir is None else str(args.cache_dir),
+        engine=args.engine,
     )
     out = args.out or Path(f"study-{Path(args.scene).stem}-s{args.seed}")
     signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the workers too, like Ctrl-C
@@ -112,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         command="polyroute " + shlex.join(sys.argv[1:]) if sys.argv[1:] else "polyroute study",
         plots=not args.no_plots,
     )
-    print(f"study folder  {out}")
+    print(f"study folder  {out}  (engine {options.engine})")
     print(
         f"{'variant':<16}{'trials':>7}{'matched':>8}{'rate':>7}{'mean':>7}{'max':>5}"
         f"{'route med ms':>13}{'p99 ms':>8}{'failed':>7}"

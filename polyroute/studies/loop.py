@@ -53,7 +53,11 @@ def worker_context(options: StudyOptions) -> _Context:
     decomposition = decompose(scene, backend=options.backend, cache_dir=options.cache_dir)
     graph = build_graph(decomposition, scene)
     simulator = make_simulator(
-        scene, graph.fixture_pieces, cable=options.cable, options=options.sim
+        scene,
+        graph.fixture_pieces,
+        engine=options.engine,  # type: ignore[arg-type]  # validated by StudyOptions
+        cable=options.cable,
+        options=options.sim,
     )
     context = _Context(scene, graph, simulator, dict(hand_made_goals(scene)))
     _LOCAL.context = (key, context)

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from polyroute.sim import ENGINES
 from polyroute.sim.base import CableParams, SimOptions
 from polyroute.studies.policies import POLICIES, TUNNEL_COSTS, PolicyError
 from polyroute.studies.records import StudyError
@@ -32,6 +33,8 @@ class StudyOptions:
             the paper's second and third arm would (off by default: see docs/studies.md).
         backend: decomposition backend.
         cache_dir: decomposition cache folder (``None``: the default).
+        engine: cable simulator, ``mujoco`` (physics) or ``kinematic`` (a pick and place does
+            what it says; see docs/simulation.md).
     """
 
     scene: str = "nist_board"
@@ -47,6 +50,7 @@ class StudyOptions:
     hold_fixed_points: bool = False
     backend: str = "corners"
     cache_dir: str | None = None
+    engine: str = "mujoco"
 
     def __post_init__(self) -> None:
         for name in self.policies:
@@ -57,6 +61,10 @@ class StudyOptions:
                 raise PolicyError(
                     f"unknown tunnel cost model {name!r}; valid: {', '.join(TUNNEL_COSTS)}"
                 )
+        if self.engine not in ENGINES:
+            raise StudyError(
+                f"unknown simulator engine {self.engine!r}; valid engines: {', '.join(ENGINES)}"
+            )
         if self.trials < 0 or self.max_actions < 1:
             raise StudyError("trials must be >= 0 and max_actions >= 1")
         lo, hi = self.length_range_m

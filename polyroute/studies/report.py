@@ -77,12 +77,14 @@ def summary_markdown(summary: dict[str, Any]) -> str:
             f"| {row['failed_at_tunnel']} | {kind('random')} | {kind('hand-made')} |"
         )
     machine = summary.get("machine", {})
+    engine = summary.get("engine", "mujoco")
+    simulator = f"MuJoCo {machine.get('mujoco', '?')}" if engine == "mujoco" else f"{engine} engine"
     lines += [
         "",
-        f"Command: `{summary.get('command', '')}`; run time "
+        f"Engine: {engine}. Command: `{summary.get('command', '')}`; run time "
         f"{summary.get('run_wall_time_s', 0.0) / 60:.1f} min on {machine.get('cpu', '?')} "
         f"({machine.get('cores', '?')} cores, {machine.get('workers', '?')} workers), "
-        f"Python {machine.get('python', '?')}, MuJoCo {machine.get('mujoco', '?')}.",
+        f"Python {machine.get('python', '?')}, {simulator}.",
     ]
     return "\n".join(lines) + "\n"
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from polyroute.errors import PolyrouteError
 from polyroute.studies.loop import closed_loop, run_task, run_trial, worker_context
 from polyroute.studies.options import StudyOptions, TrialSpec, trial_specs, variant_name
 from polyroute.studies.records import (
@@ -114,14 +115,18 @@ def run_study(
                 matched += record.outcome == "matched"
             if progress:
                 progress(count, len(tasks), matched, finished)
+    variants = summarize(read_records(out / TRIALS_FILE))
+    for row in variants.values():  # records do not name the engine: the study does
+        row["engine"] = options.engine
     summary = {
         "schema": 1,
         "scene": options.scene,
+        "engine": options.engine,
         "options": options.to_json(),
         "command": command,
         "machine": machine_info(workers, dask_address or (dask_client and "client")),
         "run_wall_time_s": time.perf_counter() - started,
-        "variants": summarize(read_records(out / TRIALS_FILE)),
+        "variants": variants,
     }
     (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if plots:
@@ -143,7 +148,7 @@ def _check_folder(out: Path, options: StudyOptions, resume: bool) -> None:
     trials = out / TRIALS_FILE
     mine = options.to_json()
     if study.is_file():
-        theirs = json.loads(study.read_text(encoding="utf-8"))
+        theirs = _with_defaults(json.loads(study.read_text(encoding="utf-8")))
         same = {k: v for k, v in theirs.items() if k != "trials"} == {
             k: v for k, v in mine.items() if k != "trials"
         }
@@ -159,6 +164,14 @@ def _check_folder(out: Path, options: StudyOptions, resume: bool) -> None:
             f"or choose another --out folder"
         )
     study.write_text(json.dumps(mine, indent=2) + "\n", encoding="utf-8")
+
+
+def _with_defaults(data: dict[str, Any]) -> dict[str, Any]:
+    """A ``study.json`` with the options it predates (e.g. ``engine``) at their defaults."""
+    try:
+        return StudyOptions.from_json(data).to_json()
+    except (TypeError, KeyError, ValueError, PolyrouteError):
+        return data
 
 
 def _results(
