@@ -22,9 +22,14 @@ def test_decompose_human_and_json(capsys):
     assert main(["decompose", "nist_board", "--json", "--quiet"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["schema"] == 1 and doc["backend"] == "corners"
-    assert len(doc["cells"]) > 50
+    assert 15 <= len(doc["cells"]) <= 30  # paper scale (the layered backend: 124)
     assert {"u", "v", "area_m2", "centre_m"} <= set(doc["edges"][0])
     assert any(c["is_tunnel"] for c in doc["cells"])
+    # corners cells hold the fixture material around their corners: they sum past free space
+    assert doc["report"]["cells_hold_fixtures"]
+    assert doc["free_volume_m3"] < doc["cell_volume_sum_m3"] <= 0.38 * 0.38 * 0.07 * (1 + 1e-9)
+    assert main(["decompose", "nist_board", "--backend", "layered", "--json", "--quiet"]) == 0
+    doc = json.loads(capsys.readouterr().out)
     assert doc["cell_volume_sum_m3"] == pytest.approx(doc["free_volume_m3"], rel=1e-6)
 
 
@@ -60,7 +65,7 @@ def test_route_json_with_robot(capsys):
 
 
 def test_route_to_a_configuration(capsys):
-    assert main(["route", "nist_board", f"{CABLES}/current.csv", "-1 65 71 69 -1", "--quiet"]) == 0
+    assert main(["route", "nist_board", f"{CABLES}/current.csv", "-1 10 17 12 9 5 6 4 13 -1", "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "total cost" in out and "remove" in out
 
