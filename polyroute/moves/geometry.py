@@ -77,11 +77,21 @@ class MoveStep:
 
 @dataclass(frozen=True, eq=False)
 class Move:
-    """A symbolic move with the points of its steps."""
+    """A symbolic move with the points of its steps.
+
+    Attributes:
+        symbolic: the move on sequences.
+        steps: its steps, in order.
+        variant: the place variant (0: the first choice).
+        slack_m: the current stretch's length less the goal stretch's [m] (with goal points;
+            ``None`` without): negative when laying the goal stretch takes more cable than the
+            stretch has, which the rest of the cable gives.
+    """
 
     symbolic: SymbolicMove
     steps: tuple[MoveStep, ...]
     variant: int = 0
+    slack_m: float | None = None
 
 
 def realise(
@@ -94,9 +104,8 @@ def realise(
     cable_height_m: float = 0.003,
 ) -> Move:
     """The points of ``move``'s steps on ``current`` towards ``goal`` (points or ``None``)."""
-    return Move(
-        move, tuple(_Realiser(move, graph, current, goal, variant, cable_height_m)), variant
-    )
+    realiser = _Realiser(move, graph, current, goal, variant, cable_height_m)
+    return Move(move, tuple(realiser), variant, realiser.slack_m())
 
 
 class _Realiser:
@@ -146,7 +155,7 @@ class _Realiser:
             anchor = move.i2 if move.end == "head" else move.i1 - 1
             holds = self._holds((anchor,))
             if step.phase == "free_end":
-                place, via = self._staging(step), ()
+                place, via = self._staging(step, pick.sample)
             else:
                 place, via = self._end_place(step, offset, last)
                 if step.phase != "restore":
@@ -206,15 +215,30 @@ class _Realiser:
         via = self._thinned(range(lo, k))
         return self._varied(place, element, last), via
 
-    def _staging(self, step: SymbolicStep) -> PlacePoint:
-        """By the tunnel entrance: halfway from the staging cell's centre to the next portal."""
-        staging = int(step.staging)  # type: ignore[arg-type]
+    def _staging(self, step: SymbolicStep, tip: int) -> tuple[PlacePoint, tuple[np.ndarray, ...]]:
+        """Lay the end by the tunnel entrance, carried back along the cable's own path.
+
+        Carried back along itself the end folds the cable instead of dragging it (a pulled end
+        slides the whole cable along its path). When the staging cell is not the element before
+        the tunnel (that one is out of reach), the end is laid halfway from the staging cell's
+        centre to its portal toward the tunnel.
+        """
+        c, staging = self.current, int(step.staging)  # type: ignore[arg-type]
+        head = self.move.end == "head"
+        i = int(step.through)  # type: ignore[arg-type]
+        before = i - 1 if head else i + 1
+        if 0 <= before < len(c.vertices) and c.vertices[before] == staging:
+            a, b = c.spans[before]
+            mouth = b - 1 if head else a
+            indices = range(tip, mouth) if head else range(tip, mouth, -1)
+            place = PlacePoint(c.samples_m[mouth], None, staging, "cell")
+            return place, _thin(c.samples_m, c.arc_length_m, indices)
         centre = self.graph.representative_point(staging, height_m=self.height_m)
-        toward = step.result[1] if self.move.end == "head" else step.result[-2]
+        toward = step.result[1] if head else step.result[-2]
         if self.graph.has_edge(staging, toward):
             gate = portal_point(self.graph, staging, toward, height_m=self.height_m)
             centre = 0.5 * (centre + gate)
-        return PlacePoint(centre, None, staging, "cell")
+        return PlacePoint(centre, None, staging, "cell"), ()
 
     def _end_place(
         self, step: SymbolicStep, offset_m: float, last: bool
@@ -297,6 +321,15 @@ class _Realiser:
             out.append(portal_point(self.graph, vs[i], vs[far], height_m=self.height_m))
         return out
 
+    def slack_m(self) -> float | None:
+        """The current stretch's arc length less the goal stretch's (``None``: no goal points)."""
+        if not self.points:
+            return None
+        move, c = self.move, self.current
+        return _stretch_m(c.arc_length_m, c.spans, move.i1, move.i2) - _stretch_m(
+            self.goal_arc, self.places.spans, move.j1, move.j2
+        )
+
     # -- helpers -------------------------------------------------------------------------------
 
     def _holds(self, anchors: tuple[int, ...]) -> tuple[np.ndarray, ...]:
@@ -353,6 +386,14 @@ def _thin(samples_m: np.ndarray, arc_m: np.ndarray, indices: range) -> tuple[np.
             out.append(np.array(samples_m[k]))
             last = k
     return tuple(out)
+
+
+def _stretch_m(arc_m: np.ndarray, spans: tuple | list, a: int, b: int) -> float:
+    """Arc length of the cable between the anchors of elements ``[a, b)`` (or its ends)."""
+    lo = 0 if a == 0 else spans[a - 1][1]
+    hi = len(arc_m) - 1 if b >= len(spans) else spans[b][0]
+    lo, hi = min(lo, len(arc_m) - 1), min(hi, len(arc_m) - 1)
+    return float(arc_m[hi] - arc_m[lo])
 
 
 def _arc_middle(arc_m: np.ndarray, lo: int, hi: int) -> int:

@@ -21,8 +21,12 @@ Kinds of move:
   tunnel entrance, a ``thread`` step leads it through the tunnel and along the goal, and
   ``restore`` steps (one variant) lay the rest of the goal stretch one element at a time.
 
-Middle blocks with tunnel elements are done by an end range from the nearer end through the
-block (the tunnel cost model's "free the nearer end, thread, lay back").
+Each block is offered as its own move (an end move when it touches an end, a stretch re-lay in
+the middle) and as the end move from the nearer end through it, which re-lays the kept
+elements on the way as they are and so lowers the distance at least as much per step; with a
+tunnel element in a middle block that end move (the tunnel cost model's "free the nearer end,
+thread, lay back") is the only one. On equal scores an end move goes first: a loop lifted from
+the middle drags its anchors unless they are held, an end does not drag the cable it leaves.
 """
 
 from __future__ import annotations
@@ -110,7 +114,8 @@ class SymbolicStep:
         distance: its edit distance to the goal (the plan's cost model).
         lay: ``(a, b)``: the step lays the cable along ``goal[a:b]`` (goal as oriented by the
             move), or ``None`` (a free-end step).
-        through: the current element (index) whose tunnel the step leads the end out of.
+        through: the current element (index) whose tunnel the step leads the end out of (a
+            free-end step: lays the end by).
         staging: the cell a free-end step lays the end in.
     """
 
@@ -228,9 +233,10 @@ def candidate_moves(
 ) -> list[SymbolicMove]:
     """The valid moves towards ``plan.goal``, best first.
 
-    Ranked by tier (the plan's blocks, then the other orientation's, then end moves over
-    several blocks), then by predicted distance decrease per elementary step, then by position
-    along the cable (the first first) and by fewer steps.
+    Ranked by tier (the moves of the plan's blocks, then those of the other orientation's
+    blocks, then end moves from the farther end and over several blocks), then by predicted
+    distance decrease per elementary step, then end moves before stretch re-lays, then by
+    position along the cable (the first first) and by fewer steps.
 
     Args:
         plan: the edit plan (its cost model: ``plan.tunnels``; its orientation).
@@ -255,7 +261,7 @@ def candidate_moves(
             if move.valid and move.key not in seen:
                 seen.add(move.key)
                 out.append(move)
-    out.sort(key=lambda mv: (mv.tier, -mv.score, mv.i1, mv.n_steps, mv.i2))
+    out.sort(key=lambda mv: (mv.tier, -mv.score, mv.kind == "stretch", mv.i1, mv.n_steps, mv.i2))
     return out
 
 
@@ -307,8 +313,8 @@ def _plan_moves(
                     blocks=span,
                 )
             )
-            continue
-        # a tunnel in a middle block: an end move from the nearer end through the block
+        # an end move from the nearer end through the block (the only way with a tunnel in it;
+        # without, it does not pull the anchors as a lifted loop does), the far end's later
         head_first = b.i1 <= n - b.i2
         for end in ("head", "tail") if head_first else ("tail", "head"):
             t = tier if end == ("head" if head_first else "tail") else TIER_END_INSTEAD
@@ -384,7 +390,7 @@ def _end_moves(
     free: list[SymbolicStep] = []
     if i_t >= 2:
         path = _staging_path(graph, ch[i_t - 1], ch[i_t])
-        laid_by = step("free_end", (*path[:-1], *ch[i_t:]), staging=path[0])
+        laid_by = step("free_end", (*path[:-1], *ch[i_t:]), staging=path[0], through=through(i_t))
         if laid_by.distance < start:
             free.append(laid_by)
     compact = step("thread", (*gh[:hj2], *rest), lay=lay(0, hj2), through=through(i_t))

@@ -254,6 +254,7 @@ def _move_decision(
         "variant": variant,
         "predicted": list(chosen.result),
         "predicted_distance": chosen.distance,
+        "slack_m": None if move.slack_m is None else round(move.slack_m, 4),
     }
     return Decision(
         steps,
