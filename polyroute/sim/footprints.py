@@ -68,8 +68,7 @@ class Footprints:
     def bounds(self, xy: np.ndarray) -> np.ndarray:
         """(pieces, N) largest half-plane value of every footprint at (N, 2) points."""
         xy = np.atleast_2d(xy)
-        values = np.einsum("khj,sj->ksh", self._planes[:, :, :2], xy)
-        return (values + self._planes[:, None, :, 2]).max(axis=2)
+        return (self._planes[:, :, :2] @ xy.T + self._planes[:, :, 2:]).max(axis=1)
 
     def covered(self, xy: np.ndarray, z_m: float, margin_m: float) -> bool:
         """A fixture piece lies above height ``z_m`` within ``margin_m`` of ``xy``."""
@@ -78,12 +77,17 @@ class Footprints:
         near = self.bounds(xy)[:, 0] <= margin_m
         return bool((near & (self._z[:, 1] > z_m)).any())
 
-    def clear_height(self, a_xy: np.ndarray, b_xy: np.ndarray) -> float:
-        """Top of the tallest fixture near the straight path from a to b (board frame) [m]."""
+    def clear_height(self, a_xy: np.ndarray, b_xy: np.ndarray, *more_xy: np.ndarray) -> float:
+        """Top of the tallest fixture near the straight path a, b, ... (board frame) [m]."""
         if not self.items:
             return 0.0
-        count = max(int(np.linalg.norm(b_xy - a_xy) / 0.005), 1) + 1
-        path = np.linspace(a_xy, b_xy, count)
+        route = [a_xy, b_xy, *more_xy]
+        path = np.vstack(
+            [
+                np.linspace(p, q, max(int(np.linalg.norm(q - p) / 0.005), 1) + 1)
+                for p, q in zip(route, route[1:], strict=False)
+            ]
+        )
         margin = 2 * self.radius_m + 0.01
         near = self.bounds(path).min(axis=1) <= margin
         return float(self._z[near, 1].max()) if near.any() else 0.0
@@ -141,8 +145,7 @@ class Footprints:
         """
         r = self.radius_m
         vias = [np.array([v[0], v[1], max(float(v[2]), r)]) for v in vias]
-        route = [grasp, *vias, place]
-        tops = max(self.clear_height(a[:2], b[:2]) for a, b in zip(route, route[1:], strict=False))
+        tops = self.clear_height(*(p[:2] for p in (grasp, *vias, place)))
         top = max(grasp[2] + min_lift_m, tops + clearance_m + r)
         z = self.lift_height(grasp, vias[0], top)
         return np.array([grasp, [grasp[0], grasp[1], z], *vias, place], dtype=float)
@@ -178,11 +181,13 @@ class Footprints:
     def clear_along(self, place: np.ndarray, u: np.ndarray) -> np.ndarray | None:
         """First point from ``place`` along ``u`` clear of every footprint, plus 1 cm."""
         r = self.radius_m
-        for d in np.arange(0.004, MAX_ENTRY_M, 0.002):
-            xy = place[:2] + d * u
-            if not any(f.distance_bound(xy)[0] <= r + 0.002 for f in self.items):
-                return np.array([*(xy + 0.01 * u), place[2]])
-        return None
+        d = np.arange(0.004, MAX_ENTRY_M, 0.002)
+        xy = place[:2] + d[:, None] * u
+        clear = ~(self.bounds(xy) <= r + 0.002).any(axis=0) if self.items else np.ones(len(d), bool)
+        if not clear.any():
+            return None
+        first = xy[int(np.argmax(clear))]
+        return np.array([*(first + 0.01 * u), place[2]])
 
 
 def _footprint(piece: ConvexCell, T_board_world: np.ndarray) -> Footprint:

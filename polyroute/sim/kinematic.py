@@ -74,7 +74,7 @@ class KinematicOptions:
     tall_m: float = 0.01
     standing_m: float = 0.001
     lay_nodes: int = 3
-    settle_rounds: int = 2
+    settle_rounds: int = 1
     relax_iterations: int = 15
     length_tol_m: float = 1e-4
     max_node_depth_m: float = 5e-4
@@ -384,9 +384,9 @@ def _padded(rows: list[np.ndarray], pad: list[float]) -> np.ndarray:
 
 
 def _grid(boxes: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """``index`` (cell starts, then the pieces over each cell) and ``(x0, y0, cell, nx, ny)``."""
+    """``index`` (cell starts, then the pieces over each cell), ``(x0, y0, 1 / cell, nx, ny)``."""
     if not len(boxes):
-        return np.array([2, 2], dtype=np.int64), np.array([0.0, 0.0, cell_m, 1.0, 1.0])
+        return np.array([2, 2], dtype=np.int64), np.array([0.0, 0.0, 1.0 / cell_m, 1.0, 1.0])
     lo, hi = boxes[:, :2].min(axis=0), boxes[:, 3:5].max(axis=0)
     nx, ny = (np.floor((hi - lo) / cell_m).astype(int) + 1).tolist()
     cells: list[list[int]] = [[] for _ in range(nx * ny)]
@@ -398,7 +398,7 @@ def _grid(boxes: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
                 cells[iy * nx + ix].append(k)
     starts = len(cells) + 1 + np.cumsum([0] + [len(c) for c in cells])
     index = np.concatenate([starts, [k for c in cells for k in c]]).astype(np.int64)
-    return index, np.array([lo[0], lo[1], cell_m, nx, ny], dtype=float)
+    return index, np.array([lo[0], lo[1], 1.0 / cell_m, nx, ny], dtype=float)
 
 
 def _nearest_on_polyline(

@@ -16,12 +16,14 @@ Fixture piece ``k`` is
   under it from below) or :data:`TALL` (standing on the board and tall: a cable over it slides
   off), its top and mid height and its footprint centre [m];
 
-and ``grid = (x0, y0, cell, nx, ny)`` with ``index[index[c]:index[c + 1]]`` the pieces whose
+and ``grid = (x0, y0, 1 / cell, nx, ny)`` with ``index[index[c]:index[c + 1]]`` the pieces whose
 inflated bounds overlap grid cell ``c`` (row-major; points off the grid meet no piece). The
 geometry arguments ``planes, boxes, index, grid`` come in this order everywhere.
 
 This module imports numba, so :mod:`polyroute.sim.kinematic` imports it on first use. The entry
-points have explicit signatures and ``cache=True`` (compiled once per machine).
+points have explicit signatures and ``cache=True`` (compiled once per machine); the kernels stay
+in one module because numba's cache does not notice a change to a kernel imported from another
+file.
 """
 
 from __future__ import annotations
@@ -61,8 +63,8 @@ _GOLDEN_RAD = np.pi * (3.0 - np.sqrt(5.0))
 @njit(cache=True, nogil=True, inline="always")
 def _cell(grid: np.ndarray, x: float, y: float) -> int:
     """Grid cell of (x, y), or -1 off the grid."""
-    gx = (x - grid[0]) / grid[2]
-    gy = (y - grid[1]) / grid[2]
+    gx = (x - grid[0]) * grid[2]
+    gy = (y - grid[1]) * grid[2]
     if gx < 0.0 or gy < 0.0 or gx >= grid[3] or gy >= grid[4]:
         return -1
     return int(gy) * int(grid[3]) + int(gx)
@@ -161,10 +163,11 @@ def _hang(nodes: np.ndarray, i: int, j: int, rest: float, radius: float) -> bool
     below the board): a node on the board slides along it, a lifted one hangs under its
     neighbour instead of rising with it.
     """
-    if _distance(nodes, i, j) <= rest:
-        return False
     dx = nodes[i, 0] - nodes[j, 0]
     dy = nodes[i, 1] - nodes[j, 1]
+    dz = nodes[i, 2] - nodes[j, 2]
+    if dx * dx + dy * dy + dz * dz <= rest * rest:
+        return False
     dz = max(radius, nodes[i, 2] - rest) - nodes[j, 2]
     d = np.sqrt(dx * dx + dy * dy + dz * dz)
     if d < 1e-12:
@@ -550,8 +553,9 @@ def _respace(
 
     Each node goes to ``rest`` from its (already moved) inner neighbour, on the line toward
     where it was (coincident nodes are parted as in :func:`_lengths`), and is pushed out of the
-    pieces. On a side with pinned nodes it starts from the outermost one: the rope between the
-    anchor and a pin stays as the relaxation left it.
+    pieces (twice, aiming again after the first push). On a side with pinned nodes it starts
+    from the outermost one: the rope between the anchor and a pin stays as the relaxation left
+    it.
     """
     n = len(nodes)
     for step in (1, -1):
@@ -570,11 +574,13 @@ def _respace(
                 nodes[i, 0] = nodes[j, 0] + rest * np.cos(angle)
                 nodes[i, 1] = nodes[j, 1] + rest * np.sin(angle)
                 nodes[i, 2] = nodes[j, 2]
-            else:
-                f = rest / d
-                for c in range(3):
-                    nodes[i, c] = nodes[j, c] + f * (nodes[i, c] - nodes[j, c])
-            _push_out(nodes, i, planes, boxes, index, grid, radius)
+            for _ in range(2):  # a push onto a low piece lengthens the segment: aim again
+                d = _distance(nodes, i, j)
+                if d >= 1e-9:
+                    f = rest / d
+                    for c in range(3):
+                        nodes[i, c] = nodes[j, c] + f * (nodes[i, c] - nodes[j, c])
+                _push_out(nodes, i, planes, boxes, index, grid, radius)
             i += step
 
 
@@ -611,17 +617,19 @@ def settle(
     iterations: int,
     tol_m: float,
 ) -> int:
-    """``rounds`` times: drop every free node, then relax up to ``iterations`` times.
+    """``rounds`` times: drop every free node, respace, then relax up to ``iterations`` times.
 
-    A relaxation is a sweep pulling every segment back to ``rest`` (alternating directions),
-    then every node and segment midpoint pushed out of the inflated pieces; it stops once every
-    segment was within ``tol_m`` of ``rest`` and no midpoint needed a push. Then the segments
-    are set to ``rest`` outward from node ``anchor`` (:func:`_respace`). Returns the
-    relaxations done.
+    Respacing (:func:`_respace`) sets the segments back to ``rest`` along the cable's way from
+    ``anchor`` outward, so a dropped strand hangs from an edge again. A relaxation is a sweep
+    pulling every segment back to ``rest`` (alternating directions), then every node and
+    segment midpoint pushed out of the inflated pieces; it stops once every segment was within
+    ``tol_m`` of ``rest`` and no midpoint needed a push. A last respacing makes the lengths
+    exact. Returns the relaxations done.
     """
     done = 0
     for _ in range(rounds):
         _drop(nodes, pinned, planes, index, grid, foot, info, radius)
+        _respace(nodes, pinned, anchor, rest, planes, boxes, index, grid, radius)
         for it in range(iterations):
             worst = _lengths(nodes, pinned, rest, it % 2 == 0)
             push_all(nodes, pinned, planes, boxes, index, grid, radius)
