@@ -72,7 +72,7 @@ class SimOptions:
             counts as unstable.
     """
 
-    timestep_s: float = 0.005
+    timestep_s: float = 0.002
     solver_iterations: int = 10
     gripper_speed_m_s: float = 0.3
     clearance_m: float = 0.015
