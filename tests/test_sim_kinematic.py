@@ -17,7 +17,8 @@ from polyroute.sim import ENGINES, CableSimulator, SimulationError, make_simulat
 from polyroute.sim.kinematic import KinematicCableSimulator
 from polyroute.sim.scenarios import random_cable
 from polyroute.studies import StudyError, StudyOptions, read_records, run_study
-from polyroute.studies.records import TRIALS_FILE
+from polyroute.studies.records import STUDY_FILE, TRIALS_FILE
+from polyroute.studies.report import summary_markdown
 from polyroute.studies.runner import worker_context
 
 R = 0.003  # the bundled board's cable radius [m]
@@ -243,6 +244,25 @@ def test_a_kinematic_study_runs_end_to_end(cache_dir, tmp_path):
     records = read_records(tmp_path / "study" / TRIALS_FILE)
     assert len(records) == 2
     assert all(r.outcome != "failed" for r in records), [r.reason for r in records]
+    assert "Engine: kinematic." in summary_markdown(summary)
+
+
+def test_a_study_written_before_the_engine_option_resumes_with_the_default(cache_dir, tmp_path):
+    options = StudyOptions(trials=0, policies=("modified",), cache_dir=str(cache_dir))
+    out = tmp_path / "old"
+    out.mkdir()
+    old = options.to_json()
+    del old["engine"]
+    (out / STUDY_FILE).write_text(json.dumps(old))
+    run_study(options, out, workers=1, resume=True, plots=False)
+    with pytest.raises(StudyError, match="other options"):
+        run_study(
+            StudyOptions(trials=0, policies=("modified",), engine="kinematic"),
+            out,
+            workers=1,
+            resume=True,
+            plots=False,
+        )
 
 
 def test_cli_study_takes_the_engine(cache_dir, tmp_path, capsys):
