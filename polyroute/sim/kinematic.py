@@ -13,16 +13,17 @@ gripper holds it up); everything happens in the board frame (the board top is ``
 - **Pick and place** grasps the node nearest the pick point (moved onto the nearest point of the
   polyline), carries it along the gripper path in steps of at most ``step_m``, and after each
   step drags the rest minimally: outward from the grasp, a node farther than the rest length
-  from its inner neighbour is pulled along the line to it (slack never pushes), then pushed out
-  of the inflated fixtures and above the board. Held nodes (``hold_m``) never move; the rope
-  between a held node and the grasp, once taut, holds the grasp back (``place_error_m``). With
-  a place tangent the next nodes are laid along it where free. The gripper holds the grasped
-  node while the rest settles, then lets go and the cable settles again.
+  from its inner neighbour is pulled to the rest length (slack never pushes; a lifted node
+  hangs under its neighbour), then pushed out of the inflated fixtures and above the board.
+  Held nodes (``hold_m``) never move; the rope between a held node and the grasp, once taut,
+  holds the grasp back (``place_error_m``). With a place tangent the next nodes are laid along
+  it where free. The grippers hold on while the cable settles, then let go.
 - **Settle** drops every node to its support (the board, a low piece's top, a deck's top when
   the node is above it); nodes over a tall piece slide off it horizontally first, a run of
-  them to one side; then relaxes the segments back to the rest length with the nodes and
-  segment midpoints pushed out of the inflated fixtures. A cable whose centre line still passes
-  through a fixture is a :class:`~polyroute.sim.base.SimulationError` naming the fixture.
+  them to one side; then sets the segments back to the rest length along the cable from the
+  grasp outward and relaxes them with the nodes and segment midpoints pushed out of the
+  inflated fixtures. A node left in an inflated fixture or a segment through a fixture is a
+  :class:`~polyroute.sim.base.SimulationError` naming the fixture.
 
 The gripper path is the MuJoCo engine's (:mod:`polyroute.sim.footprints`): lift, transfer above
 the fixtures near the path, lower; a place under a fixture is reached through its passage; via
@@ -217,12 +218,12 @@ class KinematicCableSimulator:
             tangent = to_board[:3, :3] @ _point(place_tangent, "place_tangent")
         segment, t, grasp_point, pick_error = _nearest_on_polyline(nodes, pick)
         grasp = segment + 1 if t >= 0.5 else segment
-        nodes[grasp] = grasp_point
+        path = self._path(grasp_point, place, pick, tangent, vias)
         pinned = np.zeros(len(nodes), dtype=np.bool_)
         for hold in holds:
             k = int(np.argmin(np.linalg.norm(nodes - hold, axis=1)))
             pinned[k] = k != grasp
-        path = self._path(grasp_point, place, pick, tangent, vias)
+        nodes[grasp] = grasp_point
         k, geometry, radius, rest = self._k, self._geometry, self._radius, self._rest_m
         step = self.kinematic.step_m
         walked = k.drag(nodes, grasp, path, step, pinned, rest, *geometry, radius)
