@@ -34,6 +34,7 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon, box
 
 from polyroute.decomposition.base import ConvexCell
+from polyroute.decomposition.faithful import SNAP_M, check_portals, faithful_cell, violations
 from polyroute.decomposition.layered import (
     _cell_order,
     _convex_partition,
@@ -50,8 +51,6 @@ from polyroute.scene import WorkCell
 VERSION = "1"
 #: Refinement levels of an obstacle: shrunk to its skeleton, to its convex hull, or cut exactly.
 SKELETON, HULL, EXACT = 0, 1, 2
-#: Distance within which two skeleton points are one, and a point lies on a boundary [m].
-_SNAP_M = 1e-7
 
 
 @dataclass(frozen=True)
@@ -116,7 +115,7 @@ def decompose_corners(
     )
     # refinement level of each obstacle: its skeleton, its hull, or exact
     level = {
-        k: EXACT if c.distance(board.exterior) <= _SNAP_M or c.intersects(covered) else SKELETON
+        k: EXACT if c.distance(board.exterior) <= SNAP_M or c.intersects(covered) else SKELETON
         for k, c in enumerate(components)
     }
     progress("corners: open area", 0.1)
@@ -130,7 +129,7 @@ def decompose_corners(
         skeletons, bad = _skeletons(components, coarse, level, footprints, standing, options)
         if not bad:
             triangles = _triangulate(open_area, skeletons)
-            bad = _violations(triangles, components, coarse)
+            bad = violations(triangles, components, coarse)
         if not bad:
             break
         for k in bad:
@@ -144,9 +143,9 @@ def decompose_corners(
     obstacle_union = shapely.union_all([components[k] for k in coarse])
     skeleton_xy = {tuple(np.round(p, 12)) for k in coarse for p in skeletons[k][0]}
     polygons = _hertel_mehlhorn(
-        triangles, accept=lambda xy: _faithful_cell(xy, obstacle_union, skeleton_xy)
+        triangles, accept=lambda xy: faithful_cell(xy, obstacle_union, skeleton_xy)
     )
-    _check_portals(polygons, obstacle_union)
+    check_portals(polygons, obstacle_union)
     cells = [_prism(p, 0.0, height, False) for p in polygons]
     exact_cells, dropped_m3 = _exact_cells(exact_area, footprints, height, options)
     cells.extend(exact_cells)
@@ -228,8 +227,8 @@ def _skeletons(
                 segments.append((first, _add_point(points, ends[1])))
             anchors.append(first)
         segments.extend(_spanning_segments(points, sorted(set(anchors))))
-        if not all(component.distance(Point(p)) <= _SNAP_M for p in points) or not all(
-            LineString([points[a], points[b]]).difference(component).length <= _SNAP_M
+        if not all(component.distance(Point(p)) <= SNAP_M for p in points) or not all(
+            LineString([points[a], points[b]]).difference(component).length <= SNAP_M
             for a, b in segments
             if a != b
         ):
@@ -257,7 +256,7 @@ def _piece_skeleton(polygon: object, max_aspect: float) -> list[np.ndarray]:
 
 def _add_point(points: list[np.ndarray], p: np.ndarray) -> int:
     for k, q in enumerate(points):
-        if np.linalg.norm(q - p) <= _SNAP_M:
+        if np.linalg.norm(q - p) <= SNAP_M:
             return k
     points.append(np.asarray(p, dtype=float))
     return len(points) - 1
@@ -321,89 +320,10 @@ def _triangulate(
         corners = vertices[tri]
         (ax, ay), (bx, by) = corners[1] - corners[0], corners[2] - corners[0]
         area = 0.5 * abs(ax * by - ay * bx)
-        if area <= 1e-14 or open_area.distance(Point(corners.mean(axis=0))) > _SNAP_M:
+        if area <= 1e-14 or open_area.distance(Point(corners.mean(axis=0))) > SNAP_M:
             continue
         kept.append(corners)
     return kept
-
-
-def _violations(
-    triangles: list[np.ndarray],
-    components: list[Polygon],
-    coarse: list[int],
-) -> set[int]:
-    """Obstacle components that make a triangle or a shared edge unfaithful."""
-    coarse_polys = [components[k] for k in coarse]
-    if not coarse_polys:
-        return set()
-    tree = shapely.STRtree(coarse_polys)
-    bad: set[int] = set()
-    edges: dict[tuple, int] = defaultdict(int)
-    for tri in triangles:
-        polygon = Polygon(tri)
-        near = [coarse[int(i)] for i in tree.query(polygon) if polygon.intersects(coarse_polys[i])]
-        together = shapely.union_all([components[k] for k in near]) if near else None
-        if near and not _simple_free_part(polygon, together):
-            alone = {k for k in near if not _simple_free_part(polygon, components[k])}
-            bad |= alone or set(near)
-        keys = [tuple(np.round(p, 12)) for p in tri]
-        for a, b in ((0, 1), (1, 2), (2, 0)):
-            edges[tuple(sorted((keys[a], keys[b])))] += 1
-    for (p, q), count in edges.items():
-        if count < 2:
-            continue
-        line = LineString([p, q])
-        near = [coarse[int(i)] for i in tree.query(line) if line.intersects(coarse_polys[i])]
-        if near and _free_parts(line, shapely.union_all([components[k] for k in near])) > 1:
-            alone = {k for k in near if _free_parts(line, components[k]) > 1}
-            bad |= alone or set(near)
-    return bad
-
-
-def _simple_free_part(polygon: Polygon, obstacles: object) -> bool:
-    """The part of ``polygon`` outside ``obstacles`` is empty, or one polygon without holes."""
-    free = polygon.difference(obstacles)
-    parts = [p for p in shapely.get_parts(free) if isinstance(p, Polygon) and p.area > 1e-12]
-    if not parts:
-        return True
-    return len(parts) == 1 and len(parts[0].interiors) == 0
-
-
-def _free_parts(line: LineString, obstacles: object) -> int:
-    free = line.difference(obstacles)
-    return sum(1 for p in shapely.get_parts(free) if p.length > _SNAP_M)
-
-
-def _faithful_cell(xy: np.ndarray, obstacles: object, skeleton_xy: set[tuple]) -> bool:
-    """A merged polygon stays faithful: simple free part, no flat corner on an obstacle."""
-    n = len(xy)
-    for k in range(n):
-        if tuple(np.round(xy[k], 12)) not in skeleton_xy:
-            continue
-        a, b, c = xy[k - 1], xy[k], xy[(k + 1) % n]
-        cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
-        if cross <= 1e-12 * max(np.linalg.norm(b - a) * np.linalg.norm(c - b), 1e-30):
-            return False
-    return obstacles is None or _simple_free_part(Polygon(xy), obstacles)
-
-
-def _check_portals(polygons: list[np.ndarray], obstacles: object) -> None:
-    """Every two open cells share at most one connected free portal (a final guard)."""
-    shapes = [Polygon(p) for p in polygons]
-    tree = shapely.STRtree(shapes)
-    for a, shape in enumerate(shapes):
-        for b in tree.query(shape):
-            if b <= a:
-                continue
-            shared = shape.intersection(shapes[b])
-            if shared.length <= _SNAP_M:
-                continue
-            free = shared.difference(obstacles) if obstacles is not None else shared
-            if sum(1 for p in shapely.get_parts(free) if p.length > _SNAP_M) > 1:
-                raise DecompositionError(
-                    f"corners partition: open cells {a} and {b} share a portal split by a "
-                    f"fixture; use the 'layered' backend for this scene"
-                )
 
 
 def _exact_cells(

@@ -1,0 +1,197 @@
+"""Portals: the faces two cells share, read from the cells' geometry alone.
+
+Two cells share a portal when they have opposite, coincident facet planes whose face polygons
+overlap with positive area; a cell's face on a side wall of the work volume is its portal to the
+outside. Where cells hold fixture material (the ``corners`` backend), the sections of the
+fixture pieces in the face's plane are taken off: a face through fixture material only is no
+portal, and the centre of a portal is a free point of it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely.geometry import MultiPoint, Polygon
+
+from polyroute.decomposition.base import ConvexCell
+from polyroute.scene import WorkCell
+from polyroute.sequences import OUTSIDE
+from polyroute.tolerances import Tolerances
+
+
+@dataclass(frozen=True)
+class Portal:
+    """The shared face between two vertices.
+
+    Attributes:
+        u: the smaller vertex number (``-1`` for the outside).
+        v: the larger vertex number.
+        area_m2: area of the shared face [m^2].
+        centre_m: (3,) centre of the shared face, world frame [m].
+        normal: (3,) unit normal of the face pointing from ``u`` into ``v`` (for ``u = -1``,
+            from the outside into the cell).
+    """
+
+    u: int
+    v: int
+    area_m2: float
+    centre_m: np.ndarray
+    normal: np.ndarray
+
+
+@dataclass(frozen=True)
+class Face:
+    """One facet of a cell: its outward plane ``normal . p + offset = 0`` and its vertices."""
+
+    normal: np.ndarray
+    offset: float
+    points: np.ndarray  # (k, 3) vertices of the cell on this plane
+
+
+def cell_faces(cell: ConvexCell, plane_tol: float) -> list[Face]:
+    """The facets of a cell with at least three vertices on their plane."""
+    values = cell.vertices_m @ cell.equations[:, :3].T + cell.equations[:, 3]
+    faces = []
+    for h, plane in enumerate(cell.equations):
+        on_plane = np.abs(values[:, h]) <= plane_tol
+        if on_plane.sum() >= 3:
+            faces.append(Face(plane[:3], float(plane[3]), cell.vertices_m[on_plane]))
+    return faces
+
+
+def candidate_pairs(cells: Sequence[ConvexCell], tol_m: float) -> Iterable[tuple[int, int]]:
+    """Pairs ``a < b`` of cells whose bounding boxes touch (within ``tol_m``)."""
+    bounds = np.array([c.bounds_m for c in cells])
+    lo, hi = bounds[:, 0] - tol_m, bounds[:, 1] + tol_m
+    touching = np.all(lo[:, None, :] <= hi[None, :, :], axis=2) & np.all(
+        lo[None, :, :] <= hi[:, None, :], axis=2
+    )
+    a_idx, b_idx = np.nonzero(np.triu(touching, k=1))
+    return zip(a_idx.tolist(), b_idx.tolist(), strict=True)
+
+
+def _plane_basis(normal: np.ndarray) -> np.ndarray:
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(normal, helper)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(normal, e1)])
+
+
+def _polygon(points: np.ndarray, basis: np.ndarray) -> Polygon | None:
+    hull = MultiPoint(points @ basis.T).convex_hull
+    return hull if isinstance(hull, Polygon) else None
+
+
+def _overlap_portal(
+    u: int,
+    v: int,
+    normal: np.ndarray,
+    offset: float,
+    pts_u: np.ndarray,
+    pts_v: np.ndarray,
+    tol: Tolerances,
+    blockers: Sequence[ConvexCell] = (),
+) -> Portal | None:
+    """The shared face of two coplanar face polygons, less the fixtures cut by the plane."""
+    basis = _plane_basis(normal)
+    poly_u, poly_v = _polygon(pts_u, basis), _polygon(pts_v, basis)
+    if poly_u is None or poly_v is None:
+        return None
+    shared = shapely.intersection(poly_u, poly_v)
+    if shared.area <= tol.contact_area_m2:
+        return None
+    sections = [_section(piece, normal, offset, basis, tol.plane_m) for piece in blockers]
+    sections = [p for p in sections if p is not None and p.intersects(shared)]
+    if sections:
+        shared = shared.difference(shapely.union_all(sections))
+        if shared.area <= tol.contact_area_m2:
+            return None  # the face runs through fixture material only
+    centre_2d = shared.centroid
+    if not shared.contains(centre_2d):
+        centre_2d = shared.representative_point()
+    c2 = np.asarray(centre_2d.coords[0])
+    centre = c2 @ basis - offset * normal
+    return Portal(u=u, v=v, area_m2=float(shared.area), centre_m=centre, normal=normal.copy())
+
+
+def _section(
+    piece: ConvexCell, normal: np.ndarray, offset: float, basis: np.ndarray, tol_m: float
+) -> Polygon | None:
+    """Where the plane ``normal . p + offset = 0`` cuts a convex piece, in plane coordinates."""
+    side = piece.vertices_m @ normal + offset
+    if side.min() >= -tol_m or side.max() <= tol_m:
+        return None  # the piece lies on one side (touching at most)
+    tri = piece.faces
+    edges = np.unique(
+        np.sort(np.vstack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0
+    )
+    sa, sb = side[edges[:, 0]], side[edges[:, 1]]
+    cut = sa * sb < 0
+    t = sa[cut] / (sa[cut] - sb[cut])
+    pa, pb = piece.vertices_m[edges[cut, 0]], piece.vertices_m[edges[cut, 1]]
+    points = np.vstack([pa + (pb - pa) * t[:, None], piece.vertices_m[np.abs(side) <= tol_m]])
+    return _polygon(points, basis)
+
+
+def shared_face(
+    a: int,
+    b: int,
+    faces_a: list[Face],
+    faces_b: list[Face],
+    tol: Tolerances,
+    blockers: Sequence[ConvexCell] = (),
+) -> Portal | None:
+    """The largest portal between cells ``a`` and ``b`` over their opposite coincident faces."""
+    best: Portal | None = None
+    for fa in faces_a:
+        for fb in faces_b:
+            if np.dot(fa.normal, fb.normal) > -1 + 1e-9 or abs(fa.offset + fb.offset) > tol.plane_m:
+                continue
+            near = [
+                p
+                for p in blockers
+                if np.all(p.bounds_m[0] <= fa.points.max(axis=0) + tol.plane_m)
+                and np.all(fa.points.min(axis=0) - tol.plane_m <= p.bounds_m[1])
+            ]
+            portal = _overlap_portal(a, b, fa.normal, fa.offset, fa.points, fb.points, tol, near)
+            if portal is not None and (best is None or portal.area_m2 > best.area_m2):
+                best = portal
+    return best
+
+
+def outside_portals(
+    faces: list[list[Face]],
+    scene: WorkCell,
+    tol: Tolerances,
+    blockers: Sequence[ConvexCell] = (),
+) -> dict[int, Portal]:
+    """Each cell's largest face on a side wall of the work volume, as its portal to ``-1``."""
+    lo, hi = scene.work_bounds_board
+    R, t = scene.T_world_board[:3, :3], scene.T_world_board[:3, 3]
+    sides = []  # outward world normal and offset of each side wall
+    for axis, sign, value in ((0, -1, lo[0]), (0, 1, hi[0]), (1, -1, lo[1]), (1, 1, hi[1])):
+        n_board = np.zeros(3)
+        n_board[axis] = sign
+        normal = R @ n_board
+        point = R @ (n_board * abs(value)) + t
+        sides.append((normal, -float(normal @ point)))
+    portals: dict[int, Portal] = {}
+    for k, cell_faces in enumerate(faces):
+        for face in cell_faces:
+            for normal, offset in sides:
+                if (
+                    np.dot(face.normal, normal) < 1 - 1e-9
+                    or abs(face.offset - offset) > tol.plane_m
+                ):
+                    continue
+                portal = _overlap_portal(
+                    OUTSIDE, k, -normal, -offset, face.points, face.points, tol, blockers
+                )
+                if portal is not None:
+                    previous = portals.get(k)
+                    if previous is None or portal.area_m2 > previous.area_m2:
+                        portals[k] = portal
+    return portals
