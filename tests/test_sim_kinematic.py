@@ -12,6 +12,7 @@ import pytest
 
 import polyroute
 from polyroute.cli import main
+from polyroute.decomposition.base import ConvexCell
 from polyroute.routing import edit_distance
 from polyroute.sim import ENGINES, CableSimulator, SimulationError, make_simulator
 from polyroute.sim.kinematic import KinematicCableSimulator
@@ -176,6 +177,21 @@ def test_a_cable_dropped_on_posts_slides_off_and_one_dropped_on_a_deck_rests_on_
     points = sim.cable_points()
     on_deck = np.abs(points[:, 1] + 0.05) < 0.008
     assert points[on_deck, 2] == pytest.approx(0.031 + R, abs=1e-4)
+
+
+def test_a_fixture_cut_in_two_pushes_a_cable_out_through_its_surface(board):
+    scene, _ = board
+
+    def box(x0, x1):
+        corners = [[x, y, z] for x in (x0, x1) for y in (-0.05, 0.05) for z in (0.0, 0.02)]
+        return ConvexCell.from_points(np.array(corners))
+
+    wall = [("wall", box(0.0, 0.01)), ("wall", box(0.01, 0.02))]  # one wall, two pieces
+    sim = KinematicCableSimulator(scene, wall)
+    sim.reset(np.array([[0.009, -0.1, R], [0.009, 0.1, R]]))  # through its first half
+    assert_lies_well(sim)
+    beside = sim.cable_points()[np.abs(sim.cable_points()[:, 1]) < 0.04]
+    assert np.all(beside[:, 0] <= -R + 1e-6)  # out of the wall's face, not into its other half
 
 
 def test_malformed_input_is_a_clear_error(sim):

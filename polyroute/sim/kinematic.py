@@ -284,15 +284,23 @@ class KinematicCableSimulator:
         self._check()
 
     def _check(self) -> None:
-        """Raise when a node is in an inflated fixture or a segment passes through a fixture."""
+        """Raise when a node is in an inflated fixture or a segment passes through a fixture.
+
+        Segments are tested every millimetre (at least at their quarter points): a stretched
+        one across a thin wall is caught wherever it crosses.
+        """
         nodes = self._nodes
         depth, which, piece = self._k.deepest(nodes, *self._geometry)
         if depth > self.kinematic.max_node_depth_m:
             self._fail(piece, nodes[which], f"node {which} is {depth * 1e3:.2f} mm in")
-        middles = np.ascontiguousarray(0.5 * (nodes[1:] + nodes[:-1]))
-        depth, which, piece = self._k.deepest(middles, *self._geometry)
+        steps = np.diff(nodes, axis=0)
+        count = max(int(np.linalg.norm(steps, axis=1).max() / 1e-3), 3) + 1
+        f = np.arange(1, count) / count
+        samples = (nodes[:-1, None, :] + f[None, :, None] * steps[:, None, :]).reshape(-1, 3)
+        depth, which, piece = self._k.deepest(np.ascontiguousarray(samples), *self._geometry)
         if depth > self._radius:
-            self._fail(piece, middles[which], f"segment {which} passes through it")
+            segment = which // (count - 1)
+            self._fail(piece, samples[which], f"segment {segment} passes through it")
 
     def _fail(self, piece: int, point_board: np.ndarray, what: str) -> None:
         world = transform_points(self.T_world_board, point_board[None])[0]
@@ -351,27 +359,59 @@ def _fixture_arrays(
     k = _kernels()
     rows, feet, info, boxes = [], [], [], []
     R, t = T_board_world[:3, :3], T_board_world[:3, 3]
-    for piece in pieces:
-        vertices = transform_points(T_board_world, piece.vertices_m)
-        normals = piece.equations[:, :3] @ R.T  # n_board = R_board_world n_world
-        offsets = piece.equations[:, 3] - normals @ t
+    corners = [transform_points(T_board_world, piece.vertices_m) for piece in pieces]
+    raw = [
+        np.column_stack(
+            [p.equations[:, :3] @ R.T, p.equations[:, 3] - p.equations[:, :3] @ R.T @ t]
+        )
+        for p in pieces
+    ]  # n_board = R_board_world n_world
+    for i, (vertices, equations) in enumerate(zip(corners, raw, strict=True)):
+        normals, offsets = equations[:, :3], equations[:, 3]
         z_min, z_max = float(vertices[:, 2].min()), float(vertices[:, 2].max())
         standing = z_min <= o.standing_m
         keep = ~(standing & (normals[:, 2] < -0.99))  # the board is under a standing piece
-        rows.append(np.column_stack([normals[keep], offsets[keep] - radius]))
+        outer = _outer_faces(i, vertices, equations, raw)
+        rows.append(np.column_stack([normals[keep], offsets[keep] - radius, outer[keep]]))
         hull = ConvexHull(vertices[:, :2])
         feet.append(hull.equations)
         kind = (k.TALL if z_max - z_min > o.tall_m else k.LOW) if standing else k.DECK
         cx, cy = vertices[hull.vertices, :2].mean(axis=0)
         info.append((kind, z_max, 0.5 * (z_min + z_max), cx, cy))
         boxes.append(np.concatenate([vertices.min(axis=0) - radius, vertices.max(axis=0) + radius]))
-    planes = _padded(rows, [0.0, 0.0, 0.0, -1.0])
+    planes = _padded(rows, [0.0, 0.0, 0.0, -1.0, 0.0])
     foot = _padded(feet, [0.0, 0.0, -1.0])
     box_array = np.array(boxes, dtype=float).reshape(-1, 6)
     index, grid = _grid(box_array, o.grid_cell_m)
     info_array = np.array(info, dtype=float).reshape(-1, 5)
     geometry = tuple(np.ascontiguousarray(a) for a in (planes, box_array, index, grid))
     return geometry, (np.ascontiguousarray(foot), np.ascontiguousarray(info_array))
+
+
+def _outer_faces(
+    k: int, vertices: np.ndarray, equations: np.ndarray, pieces: list[np.ndarray]
+) -> np.ndarray:
+    """1.0 for each face of piece ``k`` on the fixture's surface, 0.0 for one others cover.
+
+    A face is covered when points just outside it (its centre and its corners pulled a fifth of
+    the way to the centre) all lie in other pieces: the next piece of a fixture cut in convex
+    parts. Board frame; ``pieces`` are every piece's ``(H, 4)`` half-spaces.
+    """
+    out = np.ones(len(equations))
+    others = [e for j, e in enumerate(pieces) if j != k]
+    if not others:
+        return out
+    for h, (normal, offset) in enumerate(zip(equations[:, :3], equations[:, 3], strict=True)):
+        face = vertices[np.abs(vertices @ normal + offset) < 1e-6]
+        if not len(face):
+            continue
+        centre = face.mean(axis=0)
+        probes = np.vstack([centre, face + 0.2 * (centre - face)]) + 1e-5 * normal
+        covered = np.zeros(len(probes), dtype=bool)
+        for e in others:
+            covered |= (probes @ e[:, :3].T + e[:, 3]).max(axis=1) <= 1e-9
+        out[h] = 0.0 if covered.all() else 1.0
+    return out
 
 
 def _padded(rows: list[np.ndarray], pad: list[float]) -> np.ndarray:

@@ -4,10 +4,12 @@ Everything is in the board frame (the board top is ``z = 0``). The cable is the 
 ``(N, 3)`` node array with one rest length between neighbours; ``pinned[i]`` nodes never move.
 Fixture piece ``k`` is
 
-- ``planes[k]``: rows ``[a, b, c, d]``, ``a x + b y + c z + d <= 0`` inside, unit normals,
-  *inflated* by the cable radius (a node centre outside keeps the cable surface outside the
-  piece), padded with ``[0, 0, 0, -1]``; the bottom plane of a piece standing on the board is
-  left out (the board is there);
+- ``planes[k]``: rows ``[a, b, c, d, outer]``, ``a x + b y + c z + d <= 0`` inside, unit
+  normals, *inflated* by the cable radius (a node centre outside keeps the cable surface outside
+  the piece), padded with ``[0, 0, 0, -1, 0]``; the bottom plane of a piece standing on the board
+  is left out (the board is there). ``outer`` is 1 for a face on the fixture's surface, 0 for one
+  its neighbouring piece covers: a point is pushed out through outer faces only, never into the
+  next piece of the same fixture;
 - ``boxes[k]``: its inflated bounds ``(xmin, ymin, zmin, xmax, ymax, zmax)``;
 - ``foot[k]``: rows ``[a, b, c]`` of its footprint seen from above, ``a x + b y + c <= 0``
   inside (not inflated), padded with ``[0, 0, -1]``;
@@ -71,16 +73,23 @@ def _cell(grid: np.ndarray, x: float, y: float) -> int:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _value(planes: np.ndarray, k: int, x: float, y: float, z: float) -> tuple[float, int]:
-    """Largest plane value of piece ``k`` at (x, y, z) and its row (stops once outside)."""
-    best, row = -np.inf, 0
+def _value(planes: np.ndarray, k: int, x: float, y: float, z: float) -> tuple[float, float, int]:
+    """Largest plane value of piece ``k`` at (x, y, z), and that of its outer faces and its row.
+
+    Stops once outside (the value is then >= 0); a piece with no outer face gives its largest.
+    """
+    best, outer, row, any_row = -np.inf, -np.inf, -1, 0
     for h in range(planes.shape[1]):
         v = planes[k, h, 0] * x + planes[k, h, 1] * y + planes[k, h, 2] * z + planes[k, h, 3]
         if v > best:
-            best, row = v, h
+            best, any_row = v, h
             if v >= 0.0:
                 break
-    return best, row
+        if planes[k, h, 4] > 0.5 and v > outer:
+            outer, row = v, h
+    if row < 0:
+        return best, best, any_row
+    return best, outer, row
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -94,7 +103,11 @@ def _inside(
     z: float,
     depth: float,
 ) -> tuple[float, int, int]:
-    """A piece (value, piece, row) that (x, y, z) is deeper in than ``depth``, else (0, -1, 0)."""
+    """A piece that (x, y, z) is deeper in than ``depth``: (outer value, piece, outer row).
+
+    ``(0, -1, 0)`` when there is none; pushing the point by minus the value along the row's
+    normal takes it out of the piece through the fixture's surface.
+    """
     c = _cell(grid, x, y)
     if c >= 0:
         for q in range(index[c], index[c + 1]):
@@ -104,9 +117,9 @@ def _inside(
                 and boxes[k, 1] <= y <= boxes[k, 4]
                 and boxes[k, 2] <= z <= boxes[k, 5]
             ):
-                v, h = _value(planes, k, x, y, z)
+                v, outer, h = _value(planes, k, x, y, z)
                 if v < -depth:
-                    return v, k, h
+                    return outer, k, h
     return 0.0, -1, 0
 
 
