@@ -8,9 +8,11 @@ import numpy as np
 
 from polyroute.cables import cable_through_walk, random_cable_walk
 from polyroute.encoding import encode
+from polyroute.moves import SymbolicMove, SymbolicStep
 from polyroute.sim.base import SimResult
 from polyroute.studies.loop import _Context, closed_loop
 from polyroute.studies.options import StudyOptions, TrialSpec
+from polyroute.studies.policies import MoveMemory
 from polyroute.studies.records import Iteration, TrialRecord
 
 
@@ -128,3 +130,25 @@ def test_old_records_without_the_new_fields_are_read():
     record["iterations"] = [it]
     back = TrialRecord.from_json(record)
     assert back.iterations[0].alternative == "" and back.iterations[0].move is None
+
+
+def _move(result, *, j=(0, 2), start=3, current=(1, 2, 3)):
+    step = SymbolicStep("end", tuple(result), 1)
+    return SymbolicMove("end", "head", 0, 2, *j, False, current, (4, 5, 3), (step,), start)
+
+
+def test_a_missed_aim_is_not_taken_again_from_another_configuration():
+    memory = MoveMemory()
+    a, b = _move((4, 5, 3)), _move((4, 5, 3), j=(0, 1))
+    move, variant, why = memory.choose((1, 2, 3), [a, b])
+    assert (move, variant, why) == (a, 0, "")
+    memory.remember((1, 2, 3), move, variant)
+    # the cable ended elsewhere: the same aim from the new configuration is left out
+    a2 = _move((4, 5, 3), current=(1, 6, 3))
+    b2 = _move((4, 5, 3), j=(0, 1), current=(1, 6, 3))
+    move, variant, why = memory.choose((1, 6, 3), [a2, b2])
+    assert move is b2 and variant == 0 and why.startswith("missed before")
+    memory.remember((1, 6, 3), move, variant)
+    # every aim missed and tried: the best move again, its place point elsewhere
+    move, variant, why = memory.choose((1, 7, 3), [_move((4, 5, 3), current=(1, 7, 3))])
+    assert variant == 1 and "variant 1" in why

@@ -44,6 +44,8 @@ from polyroute.sequences import OUTSIDE
 
 #: Spacing of via points taken from the goal cable [m].
 VIA_SPACING_M = 0.02
+#: Via points are dropped where the path without them stays this close to them [m].
+VIA_TOLERANCE_M = 0.003
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,6 +162,7 @@ class _Realiser:
                 place, via = self._end_place(step, offset, last)
                 if step.phase != "restore":
                     via = (*self._retrace(step, pick.sample), *via)
+        via = _simplified(pick.position_m, via, place.position_m)
         return MoveStep(
             step.phase, pick, pick_end, place, via, holds, step.result, step.distance, tunnel
         )
@@ -376,6 +379,34 @@ class _Realiser:
         return PlacePoint(
             self.places.samples[k], self.places._tangent(k), place.vertex, "goal cable"
         )
+
+
+def _simplified(
+    start_m: np.ndarray, via: tuple[np.ndarray, ...], end_m: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """``via`` less the points the path from ``start_m`` to ``end_m`` passes within tolerance.
+
+    Ramer-Douglas-Peucker on the whole path: every point left out lies within
+    :data:`VIA_TOLERANCE_M` of the simplified path (fewer waypoints for the gripper).
+    """
+    if len(via) < 2:
+        return via
+    path = np.array([start_m, *via, end_m], dtype=float)
+    keep = np.zeros(len(path), dtype=bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, len(path) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        ab = path[b] - path[a]
+        t = np.clip((path[a + 1 : b] - path[a]) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0)
+        gaps = np.linalg.norm(path[a + 1 : b] - (path[a] + t[:, None] * ab), axis=1)
+        k = int(np.argmax(gaps))
+        if gaps[k] > VIA_TOLERANCE_M:
+            keep[a + 1 + k] = True
+            stack.extend(((a, a + 1 + k), (a + 1 + k, b)))
+    return tuple(via[k - 1] for k in range(1, len(path) - 1) if keep[k])
 
 
 def _thin(samples_m: np.ndarray, arc_m: np.ndarray, indices: range) -> tuple[np.ndarray, ...]:
