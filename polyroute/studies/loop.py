@@ -38,11 +38,19 @@ _LOCAL = threading.local()  # one context per worker thread: simulators are not 
 
 
 def worker_context(options: StudyOptions) -> _Context:
-    """Scene, graph and simulator of this worker thread, built on first use."""
+    """Scene, graph and simulator of this worker thread, built on first use.
+
+    The compiled kernels the trials use (encoding, routing) are loaded here too, once per worker
+    like the graph, not inside the first trial's time.
+    """
     key = json.dumps(options.to_json(), sort_keys=True)
     cached = getattr(_LOCAL, "context", None)
     if cached is not None and cached[0] == key:
         return cached[1]
+    import importlib
+
+    for kernels in ("polyroute.halfspace_kernels", "polyroute.routing.compiled"):
+        importlib.import_module(kernels)
     from polyroute.decomposition import decompose
     from polyroute.graph import build_graph
     from polyroute.scene import load_scene
