@@ -92,7 +92,7 @@ def _value(planes: np.ndarray, k: int, x: float, y: float, z: float) -> tuple[fl
     return best, outer, row
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _inside(
     planes: np.ndarray,
     boxes: np.ndarray,
@@ -131,7 +131,7 @@ def _distance(nodes: np.ndarray, i: int, j: int) -> float:
     return np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _push_out(
     nodes: np.ndarray,
     i: int,
