@@ -65,7 +65,8 @@ def test_route_json_with_robot(capsys):
 
 
 def test_route_to_a_configuration(capsys):
-    assert main(["route", "nist_board", f"{CABLES}/current.csv", "-1 10 17 12 9 5 6 4 13 -1", "--quiet"]) == 0
+    goal = "-1 10 17 12 9 5 6 4 13 -1"  # the bundled current with bridge 1 left out
+    assert main(["route", "nist_board", f"{CABLES}/current.csv", goal, "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "total cost" in out and "remove" in out
 
