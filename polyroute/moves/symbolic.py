@@ -19,7 +19,7 @@ Kinds of move:
 - ``thread``: an end range whose current stretch passes a tunnel cell away from the end: the
   end cannot be pulled back under the deck in one lay. A ``free_end`` step lays the end by the
   tunnel entrance, a ``thread`` step leads it through the tunnel and along the goal, and
-  ``restore`` steps (one variant) lay the rest of the goal stretch one element at a time.
+  ``restore`` steps (the ``restores`` style) lay the rest of the goal stretch one element at a time.
 
 Each block is offered as its own move (an end move when it touches an end, a stretch re-lay in
 the middle) and as the end move from the nearer end through it, which re-lays the kept
@@ -140,7 +140,8 @@ class SymbolicMove:
         steps: the steps in order; the last result is the move's result.
         start_distance: the edit distance before the move.
         tier: ranking tier (:data:`TIER_PLAN` ...).
-        variant: ``restores`` for the thread variant laying back element by element.
+        style: ``restores`` for the thread move laying back one element at a time, else empty.
+        blocks: the blocks the range covers, ``(first, last + 1)`` in the plan's block order.
     """
 
     kind: MoveKind
@@ -155,7 +156,7 @@ class SymbolicMove:
     steps: tuple[SymbolicStep, ...]
     start_distance: int
     tier: int = TIER_PLAN
-    variant: str = ""
+    style: str = ""
     blocks: tuple[int, int] = field(default=(0, 0))
 
     @property
@@ -194,7 +195,7 @@ class SymbolicMove:
             self.i2,
             self.j1,
             self.j2,
-            self.variant,
+            self.style,
         )
 
     @property
@@ -374,9 +375,9 @@ def _end_moves(
         result = back(reduce_slack(seq))
         return SymbolicStep(phase, result, distance(result), **kw)
 
-    def move(kind: MoveKind, steps: list[SymbolicStep], variant: str = "") -> SymbolicMove:
+    def move(kind: MoveKind, steps: list[SymbolicStep], style: str = "") -> SymbolicMove:
         return SymbolicMove(
-            kind, end, i1, i2, j1, j2, rev, cur, gol, tuple(steps), start, tier, variant, span
+            kind, end, i1, i2, j1, j2, rev, cur, gol, tuple(steps), start, tier, style, span
         )
 
     rest = ch[hi2:]
