@@ -14,6 +14,7 @@ from polyroute.locate import locator_for
 from polyroute.moves import blocks, candidate_moves, realise, relay
 from polyroute.moves.symbolic import TIER_PLAN
 from polyroute.routing import edit_distance, plan_route
+from polyroute.scene import available_scenes
 from polyroute.sequences import reduce_slack
 
 SETTINGS = settings(
@@ -22,7 +23,7 @@ SETTINGS = settings(
     derandomize=True,
     suppress_health_check=[HealthCheck.function_scoped_fixture],
 )
-SCENES = ("nist_board", "two_level")
+SCENES = tuple(available_scenes())  # every bundled work cell
 
 
 def walk(graph, data, *, max_steps: int = 12) -> tuple[int, ...]:
