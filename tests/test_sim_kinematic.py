@@ -288,3 +288,13 @@ def test_cli_study_takes_the_engine(cache_dir, tmp_path, capsys):
     assert main([*args, "--cache-dir", str(cache_dir), "--quiet"]) == 0
     assert "engine kinematic" in capsys.readouterr().out
     assert json.loads((out / "study.json").read_text())["engine"] == "kinematic"
+
+
+def test_cli_study_takes_the_backend(cache_dir, tmp_path, capsys):
+    out = tmp_path / "layered"
+    args = ["study", "nist_board", "--trials", "1", "--policy", "modified", "--max-actions", "3"]
+    args += ["--engine", "kinematic", "--backend", "layered", "--workers", "1", "--out", str(out)]
+    assert main([*args, "--no-plots", "--cache-dir", str(cache_dir), "--quiet"]) == 0
+    assert json.loads((out / "study.json").read_text())["backend"] == "layered"
+    record = json.loads((out / "trials.jsonl").read_text().splitlines()[0])
+    assert max(record["start"]) > 30  # vertex numbers of the 124 layered cells

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from polyroute.decomposition import BACKENDS
 from polyroute.progress import TerminalProgress
 
 POLICY_CHOICES = ("modified", "plain", "naive")
@@ -82,6 +83,12 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue the study in --out")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="corners",
+        help="decomposition backend (default: corners)",
+    )
     parser.add_argument("--cache-dir", type=Path, default=None, help="decomposition cache folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     parser.set_defaults(func=run)
@@ -108,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         hold_fixed_points=args.holds,
         cache_dir=None if args.cache_dir is None else str(args.cache_dir),
         engine=args.engine,
+        backend=args.backend,
     )
     out = args.out or Path(f"study-{Path(args.scene).stem}-s{args.seed}")
     signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the workers too, like Ctrl-C
