@@ -9,19 +9,17 @@
   back to the configuration of two decisions ago (the last move was undone) it takes the
   next-best move.
 - ``plain``: the plain Levenshtein distance (unit costs, no outside rule: any two ``-1`` match),
-  implemented here with its backtrace; its first action is mapped the same way.
+  implemented here with its backtrace; its alignment is realised by the same moves and memory,
+  so ``plain`` against ``modified`` compares the cost models alone.
 - ``naive``: the paper's naive plan: undo everything (drag each part of the cable that is on the
   board off it), then lay the goal element by element from one end.
 
-For ``plain`` the manipulation stage expands every action on a tunnel element into its elementary
-steps (free the nearer end, the tunnel move, lay the end back): the physics needs them. One
-``plain`` decision is one edit action and its elementary steps.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -29,7 +27,6 @@ import numpy as np
 from polyroute.encoding import Configuration
 from polyroute.errors import PolyrouteError
 from polyroute.graph import SpatialGraph
-from polyroute.manipulation import manipulation_plan
 from polyroute.moves import SymbolicMove, candidate_moves, realise
 from polyroute.routing import EditAction, EditPlan, edit_distance, plan_route
 from polyroute.sequences import OUTSIDE
@@ -144,7 +141,7 @@ def decide(
     if policy == "plain":
         start = time.perf_counter()
         plan = plain_levenshtein_plan(current.vertices, goal.vertices)
-        return _first_action(plan, current, goal, graph, start)
+        return _move_decision(plan, current, goal, graph, state, start)
     if policy == "naive":
         return _naive(current, goal, graph, state)
     raise PolicyError(f"unknown policy {policy!r}; valid policies: {', '.join(POLICIES)}")
@@ -222,80 +219,6 @@ def _first_edit(plan: EditPlan, move: SymbolicMove) -> EditAction | None:
         None if j is None else move.goal[j],
         1,
     )
-
-
-def _first_action(
-    plan: EditPlan, current: Configuration, goal: Configuration, graph: SpatialGraph, start: float
-) -> Decision:
-    routed = time.perf_counter()
-    manip = manipulation_plan(plan, graph, current_points=current, goal_points=goal, max_actions=1)
-    done = time.perf_counter()
-    index = next((k for k, a in enumerate(plan.actions) if a.op != "keep"), None)
-    action = None if index is None else plan.actions[index]
-    steps = tuple(
-        Step(
-            phase=s.phase,
-            kind=s.kind,
-            pick_m=np.array(s.pick.position_m, dtype=float),
-            place_m=np.array(s.place.position_m, dtype=float),
-            place_tangent=None if s.place.tangent is None else np.array(s.place.tangent),
-            tunnel=s.phase != "move",
-            hold_m=tuple(
-                np.array(f.position_m, dtype=float)
-                for f in (s.fixed_before, s.fixed_after)
-                if f is not None
-            ),
-        )
-        for s in manip.steps
-    )
-    if index is not None and len(steps) == 1 and index in (0, len(plan.actions) - 1):
-        steps = (_end_step(steps[0], plan, current, goal, head=index == 0),)
-    elif index is not None and len(steps) > 1:
-        steps = tuple(_lead_end(s, plan, index) for s in steps)
-    done = time.perf_counter()
-    return Decision(steps, int(plan.cost), routed - start, done - start, action)
-
-
-def _end_step(
-    step: Step, plan: EditPlan, current: Configuration, goal: Configuration, *, head: bool
-) -> Step:
-    """An action on an end of the alignment moves the cable's end onto the goal's end.
-
-    The manipulation stage picks at the middle of the element's span; for the first or last
-    element that leaves the tip where it was, so the tip is picked and laid on the goal's tip
-    (in the orientation the plan matched), heading along the goal.
-    """
-    pick = current.samples_m[0 if head else -1]
-    goal_first = plan.reversed != head  # which goal sample is the plan's head or tail
-    k = 0 if goal_first else len(goal.samples_m) - 1
-    tangent = goal.tangent_at(k) * (-1.0 if plan.reversed else 1.0)
-    end = "head" if head else "tail"
-    return replace(
-        step,
-        pick_m=np.array(pick),
-        place_m=np.array(goal.samples_m[k]),
-        place_tangent=tangent,
-        tunnel=False,
-        pick_end=end,
-    )
-
-
-def _lead_end(step: Step, plan: EditPlan, index: int) -> Step:
-    """The tunnel move leads the freed end through the tunnel (not a loop of the middle).
-
-    The manipulation stage frees the end nearer the tunnel element (its ``free_end`` steps);
-    the tunnel move then grasps that end, wherever it lies by then.
-    """
-    if step.phase != "tunnel_move":
-        return step
-    action = plan.actions[index]
-    n = len(plan.current)
-    i_ref = action.i
-    if i_ref is None:
-        before = [a.i for a in plan.actions[:index] if a.i is not None]
-        i_ref = min(before[-1] + 1 if before else 0, n - 1)
-    end = "head" if i_ref <= (n - 1) - i_ref else "tail"
-    return replace(step, tunnel=True, pick_end=end)
 
 
 # -- plain Levenshtein -----------------------------------------------------------------------
