@@ -24,34 +24,29 @@ def cache_dir(tmp_path_factory: pytest.TempPathFactory):
     return tmp_path_factory.mktemp("polyroute-cache")
 
 
-@pytest.fixture(scope="session")
-def loaded_scenes(cache_dir) -> dict[str, Loaded]:
+def _load_all(cache_dir, backend: str) -> dict[str, Loaded]:
     out = {}
     for name in available_scenes():
         scene = load_scene(name)
-        d = decompose(scene, cache_dir=cache_dir)
+        d = decompose(scene, backend=backend, cache_dir=cache_dir)
         out[name] = Loaded(scene, d, build_graph(d, scene))
     return out
+
+
+@pytest.fixture(scope="session")
+def loaded_scenes(cache_dir) -> dict[str, Loaded]:
+    """Every bundled scene with the default (``corners``) decomposition."""
+    return _load_all(cache_dir, "corners")
 
 
 @pytest.fixture(scope="session")
 def loaded_layered(cache_dir) -> dict[str, Loaded]:
-    out = {}
-    for name in available_scenes():
-        scene = load_scene(name)
-        d = decompose(scene, backend="layered", cache_dir=cache_dir)
-        out[name] = Loaded(scene, d, build_graph(d, scene))
-    return out
+    return _load_all(cache_dir, "layered")
 
 
 @pytest.fixture(scope="session")
 def loaded_coacd(cache_dir) -> dict[str, Loaded]:
-    out = {}
-    for name in available_scenes():
-        scene = load_scene(name)
-        d = decompose(scene, backend="coacd", cache_dir=cache_dir)
-        out[name] = Loaded(scene, d, build_graph(d, scene))
-    return out
+    return _load_all(cache_dir, "coacd")
 
 
 @pytest.fixture(scope="session", params=["corners", "layered", "coacd"])

@@ -112,34 +112,24 @@ def decompose(
 
 def _backend(backend: str, options: object | None):  # noqa: ANN202 - internal dispatch
     if backend == "corners":
-        if options is None:
-            options = CornersOptions()
-        if not isinstance(options, CornersOptions):
-            raise DecompositionError(
-                f"backend 'corners' takes CornersOptions, got {type(options).__name__}"
-            )
-        return decompose_corners, CORNERS_VERSION, options
-    if backend == "layered":
-        if options is None:
-            options = LayeredOptions()
-        if not isinstance(options, LayeredOptions):
-            raise DecompositionError(
-                f"backend 'layered' takes LayeredOptions, got {type(options).__name__}"
-            )
-        return decompose_layered, LAYERED_VERSION, options
-    if backend == "coacd":
+        run, version, kind = decompose_corners, CORNERS_VERSION, CornersOptions
+    elif backend == "layered":
+        run, version, kind = decompose_layered, LAYERED_VERSION, LayeredOptions
+    elif backend == "coacd":
         from polyroute.decomposition.coacd_backend import VERSION, CoacdOptions, decompose_coacd
 
-        if options is None:
-            options = CoacdOptions()
-        if not isinstance(options, CoacdOptions):
-            raise DecompositionError(
-                f"backend 'coacd' takes CoacdOptions, got {type(options).__name__}"
-            )
-        return decompose_coacd, VERSION, options
-    raise DecompositionError(
-        f"unknown decomposition backend {backend!r}; valid backends: {', '.join(BACKENDS)}"
-    )
+        run, version, kind = decompose_coacd, VERSION, CoacdOptions
+    else:
+        raise DecompositionError(
+            f"unknown decomposition backend {backend!r}; valid backends: {', '.join(BACKENDS)}"
+        )
+    if options is None:
+        options = kind()
+    if not isinstance(options, kind):
+        raise DecompositionError(
+            f"backend {backend!r} takes {kind.__name__}, got {type(options).__name__}"
+        )
+    return run, version, options
 
 
 def _to_world(decomposition: Decomposition, T_world_board: np.ndarray) -> Decomposition:
