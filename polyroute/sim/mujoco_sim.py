@@ -28,6 +28,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
+from shapely.geometry import MultiPoint
 
 from polyroute.backends import import_mujoco
 from polyroute.decomposition.base import ConvexCell
@@ -39,6 +40,9 @@ from polyroute.transforms import inverse, transform_points
 #: Steps between two rest checks while settling.
 _REST_CHECK_STEPS = 10
 
+
+#: How far the fixtures that stand on the board reach into it in the model [m].
+ANCHOR_DEPTH_M = 0.01
 
 #: Helper grippers that can hold the cable still during a pick and place.
 MAX_HOLDS = 2
@@ -261,11 +265,14 @@ class MujocoCableSimulator:
         n, seg, r = c.segments, length_m / c.segments, float(c.radius_m)
         assets, geoms = [], []
         for k, (name, piece) in enumerate(self._pieces):
-            vertices = " ".join(f"{v:.7g}" for v in piece.vertices_m.ravel())
+            vertices = " ".join(f"{v:.7g}" for v in self._anchored(piece).ravel())
             assets.append(f'<mesh name="piece{k}" vertex="{vertices}"/>')
             geoms.append(f'<geom name="{name}.{k}" type="mesh" mesh="piece{k}" class="fixture"/>')
         pos, quat = _pos_quat(self._mj, self.T_world_board)
         fr = f"{c.friction} 0.005 0.0001"
+        # contacts with the board and fixtures as stiff as the step allows (time constant two
+        # steps, critically damped): the grasp cannot press a capsule into a fixture
+        stiff = f"{2 * o.timestep_s:.6g} 1"
         body = ""
         for k in reversed(range(n)):
             joint = (
@@ -293,7 +300,9 @@ class MujocoCableSimulator:
           iterations="{o.solver_iterations}" ls_iterations="{max(o.solver_iterations // 2, 1)}"
           tolerance="1e-6"/>
   <default>
-    <default class="fixture"><geom contype="2" conaffinity="1" friction="{fr}"/></default>
+    <default class="fixture">
+      <geom contype="2" conaffinity="1" friction="{fr}" solref="{stiff}"/>
+    </default>
     <default class="cable">
       <geom contype="1" conaffinity="0" density="{c.density_kg_m3}" friction="{fr}"/>
     </default>
@@ -312,6 +321,26 @@ class MujocoCableSimulator:
   </worldbody>
   <equality>{welds}</equality>
 </mujoco>"""
+
+    def _anchored(self, piece: ConvexCell) -> np.ndarray:
+        """World vertices of a piece, sunk :data:`ANCHOR_DEPTH_M` into the board if it stands on it.
+
+        The fixtures are mounted in the board: a capsule pressed into the board top (MuJoCo's
+        contacts are soft) then meets the fixture too, instead of slipping under its bottom
+        edge. Only a piece whose bottom face is its footprint (a vertical prism at the bottom)
+        is sunk, so that its hull above the board stays the piece.
+        """
+        board = transform_points(self._T_board_world, piece.vertices_m)
+        bottom = board[:, 2] <= 1e-6
+        if not bottom.any():
+            return piece.vertices_m
+        footprint = MultiPoint(board[:, :2]).convex_hull.area
+        base = MultiPoint(board[bottom, :2]).convex_hull.area
+        if footprint <= 0 or base < footprint * (1 - 1e-9):
+            return piece.vertices_m
+        sunk = board[bottom].copy()
+        sunk[:, 2] = -ANCHOR_DEPTH_M
+        return transform_points(self.T_world_board, np.vstack([board, sunk]))
 
     def _use_model(self, length_m: float) -> None:
         key = round(length_m, 6)
