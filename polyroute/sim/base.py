@@ -55,6 +55,9 @@ class SimOptions:
         gripper_speed_m_s: speed of the gripper along its trajectory [m/s].
         clearance_m: height kept above the tallest fixture near the transfer path [m].
         min_lift_m: smallest lift above the pick point [m].
+        grasp_timeconst_s: time constant of the grasp weld, ten times the contacts' (``None``:
+            two steps, as stiff as the step allows): a soft, force-limited grasp that lets the
+            grasped capsule lag behind the gripper rather than press into a fixture [s].
         grasp_torquescale: weight of the orientation part of the grasp weld (1: the gripper
             holds the segment's orientation as firmly as its position; small: the segment may
             turn in the fingers and follow its neighbours, as a cable in a two-finger grasp).
@@ -78,6 +81,7 @@ class SimOptions:
     clearance_m: float = 0.015
     min_lift_m: float = 0.02
     grasp_torquescale: float = 1.0
+    grasp_timeconst_s: float | None = 0.02
     dwell_s: float = 0.05
     hold_max_s: float = 0.5
     place_lift_m: float = 0.001

@@ -273,6 +273,7 @@ class MujocoCableSimulator:
         # contacts with the board and fixtures as stiff as the step allows (time constant two
         # steps, critically damped): the grasp cannot press a capsule into a fixture
         stiff = f"{2 * o.timestep_s:.6g} 1"
+        grasp = o.grasp_timeconst_s if o.grasp_timeconst_s is not None else 2 * o.timestep_s
         body = ""
         for k in reversed(range(n)):
             joint = (
@@ -289,7 +290,7 @@ class MujocoCableSimulator:
         # welds: gripper-seg0..n-1, then hold0-seg0..n-1, hold1-seg0..n-1 (see _hold)
         welds = "".join(
             f'<weld body1="{hand}" body2="seg{k}" active="false" relpose="0 0 0 1 0 0 0" '
-            f'solref="{2 * o.timestep_s:.6g} 1" solimp="0.95 0.99 0.001" '
+            f'solref="{grasp:.6g} 1" solimp="0.95 0.99 0.001" '
             f'torquescale="{o.grasp_torquescale}"/>'
             for hand in ("gripper", *(f"hold{h}" for h in range(MAX_HOLDS)))
             for k in range(n)
