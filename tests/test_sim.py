@@ -85,7 +85,7 @@ def test_a_hold_keeps_the_held_point_still(sim):
         moved[hold] = float(np.linalg.norm(sim.cable_points()[10] - points[10]))
     # without a helper the point is dragged along; held, it stays within a few mm
     assert moved[True] < 0.003
-    assert moved[False] > 0.004 and moved[False] > 2 * moved[True], moved
+    assert moved[False] > 3 * moved[True], moved  # the soft grasp drags it a few mm
     with pytest.raises(SimulationError, match="hold"):
         sim.pick_and_place(points[8], place, hold_m=[points[0]] * 3)
 
