@@ -190,25 +190,7 @@ def _clear(graph: SpatialGraph, p: np.ndarray, q: np.ndarray, *, margin_m: float
     """The segment p-q keeps ``margin_m`` away from every fixture piece (1 mm steps)."""
     steps = max(int(np.linalg.norm(q - p) / 1e-3), 2)
     points = p + (q - p) * np.linspace(0.0, 1.0, steps)[:, None]
-    planes = _fixture_planes(graph)
-    values = (planes[:, :, :3] @ points.T + planes[:, :, 3:]).max(axis=1)
-    return bool((values > margin_m).all())
-
-
-def _fixture_planes(graph: SpatialGraph) -> np.ndarray:
-    """(pieces, rows, 4) half-spaces of every fixture piece, padded with ``0 x - 1 <= 0``.
-
-    Built once and kept on the graph: one product tests a segment against all pieces.
-    """
-    planes = graph.derived.get("fixture_planes")
-    if planes is None:
-        equations = [piece.equations for _, piece in graph.fixture_pieces]
-        rows = max((len(e) for e in equations), default=1)
-        planes = np.tile(np.array([0.0, 0.0, 0.0, -1.0]), (len(equations), rows, 1))
-        for k, e in enumerate(equations):
-            planes[k, : len(e)] = e
-        graph.derived["fixture_planes"] = planes
-    return planes  # type: ignore[return-value]
+    return bool((graph.fixture_distance_m(points) > margin_m).all())
 
 
 def random_walk(

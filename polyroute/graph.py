@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from polyroute.decomposition.base import ConvexCell, Decomposition
+from polyroute.decomposition.base import ConvexCell, Decomposition, stack_halfspaces
 from polyroute.errors import GraphError
 from polyroute.portals import Portal, candidate_pairs, cell_faces, outside_portals, shared_face
 from polyroute.scene import WorkCell
@@ -160,7 +160,10 @@ class SpatialGraph:
         lift = min(height_m, (z_hi - z_lo) / 2) if height_m > 0 else 0.0
         centre[2] = z_lo + lift
         point = transform_points(self.T_world_board, centre[None])[0]
-        if self._room_m(point[None])[0] >= _ROOM_M and cell.contains(point[None], tol_m=1e-9)[0]:
+        if (
+            self.fixture_distance_m(point[None])[0] >= _ROOM_M
+            and cell.contains(point[None], tol_m=1e-9)[0]
+        ):
             return point
         rng = np.random.default_rng(vertex + 1)  # deterministic per cell
         lo, hi = board_pts.min(axis=0), board_pts.max(axis=0)
@@ -172,24 +175,41 @@ class SpatialGraph:
         candidates, candidates_board = candidates[inside], candidates_board[inside]
         # the lowest free points of the cell first (a cable lies on its floor), then most room
         floor = candidates_board[:, 2] - self._floor_below(candidates_board)
-        room = self._room_m(candidates)
+        room = self.fixture_distance_m(candidates)
         score = np.minimum(room, _ROOM_M) - 0.1 * np.abs(floor - lift)
         best = candidates_board[int(np.argmax(score))].copy()
         return transform_points(self.T_world_board, best[None])[0]
 
-    def _room_m(self, points_m: np.ndarray) -> np.ndarray:
-        """Distance bound from each world point to the nearest fixture piece [m] (inf if none)."""
-        room = np.full(len(points_m), np.inf)
-        for _, piece in self.fixture_pieces:
-            room = np.minimum(room, piece.signed_distance_bound(points_m))
-        return room
+    @property
+    def piece_planes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Half-spaces of every fixture piece, padded, and their counts (built once).
+
+        See :func:`~polyroute.decomposition.base.stack_halfspaces`.
+        """
+        if "piece_planes" not in self.derived:
+            equations = [piece.equations for _, piece in self.fixture_pieces]
+            self.derived["piece_planes"] = stack_halfspaces(equations)
+        return self.derived["piece_planes"]  # type: ignore[return-value]
+
+    def fixture_distance_m(self, points_m: np.ndarray) -> np.ndarray:
+        """Lower bound of each (N, 3) world point's distance to the fixtures [m].
+
+        The largest half-space value of the nearest piece: negative inside a piece, ``inf``
+        with no pieces.
+        """
+        planes, _ = self.piece_planes
+        points = np.asarray(points_m, dtype=float).reshape(-1, 3)
+        if not len(planes):
+            return np.full(len(points), np.inf)
+        values = (planes[:, :, :3] @ points.T + planes[:, :, 3:]).max(axis=1)
+        return values.min(axis=0)
 
     def _floor_below(self, points_board: np.ndarray) -> np.ndarray:
         """Height of the support below each board-frame point: the board or a fixture top [m]."""
         floor = np.zeros(len(points_board))
-        T = self.T_world_board
+        T_board_world = inverse(self.T_world_board)
         for _, piece in self.fixture_pieces:
-            top = transform_points(inverse(T), piece.vertices_m)
+            top = transform_points(T_board_world, piece.vertices_m)
             lo, hi = top.min(axis=0), top.max(axis=0)
             over = (
                 (points_board[:, 0] >= lo[0])

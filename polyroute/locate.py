@@ -19,6 +19,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
+from polyroute.decomposition.base import stack_halfspaces
 from polyroute.errors import EncodingError
 from polyroute.graph import SpatialGraph
 from polyroute.tolerances import TOL, Tolerances
@@ -48,21 +49,6 @@ class CellLocator(Protocol):
         ...
 
 
-def _pad_planes(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray]:
-    """(C, Hmax, 4) plane array and the number of real planes per cell.
-
-    Missing planes are ``0 . p - 1 <= 0`` (always satisfied) for the numpy paths; the compiled
-    kernels read only the first ``counts[k]`` rows.
-    """
-    h_max = max(len(c.equations) for c in graph.cells)
-    planes = np.zeros((len(graph.cells), h_max, 4))
-    planes[:, :, 3] = -1.0
-    for k, cell in enumerate(graph.cells):
-        planes[k, : len(cell.equations)] = cell.equations
-    counts = np.array([len(c.equations) for c in graph.cells], dtype=np.int64)
-    return planes, counts
-
-
 class _Base:
     def __init__(self, graph: SpatialGraph) -> None:
         from polyroute import halfspace_kernels
@@ -72,7 +58,7 @@ class _Base:
         self.derived: dict[object, object] = {}
         self.graph = graph
         self.lift_m = _LIFT_M
-        self.planes, self.plane_counts = _pad_planes(graph)
+        self.planes, self.plane_counts = stack_halfspaces([c.equations for c in graph.cells])
         bounds = np.array([c.bounds_m for c in graph.cells])
         self.lo, self.hi = bounds[:, 0], bounds[:, 1]
         self.T_world_board = np.ascontiguousarray(graph.T_world_board, dtype=float)
@@ -82,12 +68,7 @@ class _Base:
         self.pieces = graph.fixture_pieces
         self.piece_lo = np.array([p.bounds_m[0] for _, p in self.pieces]).reshape(-1, 3)
         self.piece_hi = np.array([p.bounds_m[1] for _, p in self.pieces]).reshape(-1, 3)
-        h_max = max((len(p.equations) for _, p in self.pieces), default=1)
-        self.piece_planes = np.zeros((len(self.pieces), h_max, 4))
-        self.piece_planes[:, :, 3] = -1.0  # padding: always satisfied
-        for k, (_, p) in enumerate(self.pieces):
-            self.piece_planes[k, : len(p.equations)] = p.equations
-        self.piece_counts = np.array([len(p.equations) for _, p in self.pieces], dtype=np.int64)
+        self.piece_planes, self.piece_counts = graph.piece_planes
 
     # candidates: (point index, cell index) pairs, implemented by each method
     def _candidates(self, points: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:

@@ -206,16 +206,11 @@ def _cable_point(config: Configuration, sample: int) -> CablePoint:
 
 def _piece_planes(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Half-spaces of the fixture pieces (padded), their counts and the pieces' top heights."""
-    if "piece_planes" not in graph.derived:
-        pieces = [p for _, p in graph.fixture_pieces]
-        h_max = max((len(p.equations) for p in pieces), default=1)
-        planes = np.zeros((len(pieces), h_max, 4))
-        for k, piece in enumerate(pieces):
-            planes[k, : len(piece.equations)] = piece.equations
-        counts = np.array([len(p.equations) for p in pieces], dtype=np.int64)
-        tops = np.array([p.vertices_m[:, 2].max() for p in pieces], dtype=float)
-        graph.derived["piece_planes"] = (planes, counts, tops)
-    return graph.derived["piece_planes"]  # type: ignore[return-value]
+    if "piece planes and tops" not in graph.derived:
+        planes, counts = graph.piece_planes
+        tops = np.array([p.vertices_m[:, 2].max() for _, p in graph.fixture_pieces], dtype=float)
+        graph.derived["piece planes and tops"] = (planes, counts, tops)
+    return graph.derived["piece planes and tops"]  # type: ignore[return-value]
 
 
 #: Pieces whose top is more than this below a point do not count for its clearance [m].

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -121,6 +122,23 @@ class Decomposition:
     free_volume_m3: float
     report: dict[str, Any] = field(default_factory=dict)
     from_cache: bool = False
+
+
+def stack_halfspaces(equations: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Half-spaces of several polytopes in one padded array, and the real rows of each.
+
+    Rows ``a . x + d <= 0`` of width ``w``; polytope ``k`` fills the first ``counts[k]`` rows of
+    ``planes[k]``, the rest are ``0 . x - 1 <= 0`` (always satisfied), so numpy can take the
+    largest value over all rows, and compiled kernels read only the real ones.
+    """
+    width = next((e.shape[1] for e in equations if len(e)), 4)
+    counts = np.array([len(e) for e in equations], dtype=np.int64)
+    padding = np.zeros(width)
+    padding[-1] = -1.0
+    planes = np.tile(padding, (len(equations), int(counts.max(initial=1)), 1))
+    for k, e in enumerate(equations):
+        planes[k, : len(e)] = e
+    return planes, counts
 
 
 def _unique_planes(equations: np.ndarray, *, tol: float = 1e-9) -> np.ndarray:

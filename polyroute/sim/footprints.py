@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from polyroute.decomposition.base import ConvexCell
+from polyroute.decomposition.base import ConvexCell, stack_halfspaces
 from polyroute.sim.base import SimulationError
 from polyroute.transforms import transform_points
 
@@ -53,11 +53,8 @@ class Footprints:
     ) -> None:
         self.radius_m = float(cable_radius_m)
         self.items = tuple(_footprint(piece, T_board_world) for _, piece in pieces)
-        rows = max((len(f.equations) for f in self.items), default=1)
         # every footprint's half-planes in one (pieces, rows, 3) array, padded with 0 x + 0 y - 1
-        self._planes = np.tile(np.array([0.0, 0.0, -1.0]), (len(self.items), rows, 1))
-        for k, f in enumerate(self.items):
-            self._planes[k, : len(f.equations)] = f.equations
+        self._planes, _ = stack_halfspaces([f.equations for f in self.items])
         self._z = np.array([[f.z_min_m, f.z_max_m] for f in self.items]).reshape(-1, 2)
 
     @property
