@@ -17,7 +17,14 @@ import numpy as np
 
 from polyroute.decomposition.base import ConvexCell, Decomposition, stack_halfspaces
 from polyroute.errors import GraphError
-from polyroute.portals import Portal, candidate_pairs, cell_faces, outside_portals, shared_face
+from polyroute.portals import (
+    Portal,
+    blockers,
+    candidate_pairs,
+    cell_faces,
+    outside_portals,
+    shared_face,
+)
 from polyroute.scene import WorkCell
 from polyroute.sequences import OUTSIDE
 from polyroute.tolerances import TOL, Tolerances
@@ -241,15 +248,16 @@ def build_graph(
     if not cells:
         raise GraphError("cannot build a spatial graph from zero cells")
     faces = [cell_faces(cell, tol.plane_m) for cell in cells]
-    blockers = [piece for _, piece in pieces]
+    # where cells hold fixture material, portals are cut to free space
+    cut_by = blockers([piece for _, piece in pieces]) if hold_fixtures else []
     graph = nx.Graph()
     graph.add_nodes_from([OUTSIDE, *range(len(cells))])
     portals: dict[tuple[int, int], Portal] = {}
     for a, b in candidate_pairs(cells, tol.plane_m):
-        portal = shared_face(a, b, faces[a], faces[b], tol, blockers if hold_fixtures else ())
+        portal = shared_face(a, b, faces[a], faces[b], tol, cut_by)
         if portal is not None:
             portals[(a, b)] = portal
-    for k, portal in outside_portals(faces, scene, tol, blockers if hold_fixtures else ()).items():
+    for k, portal in outside_portals(faces, scene, tol, cut_by).items():
         portals[(OUTSIDE, k)] = portal
     for (u, v), portal in sorted(portals.items()):
         graph.add_edge(u, v, area_m2=portal.area_m2, centre_m=portal.centre_m)

@@ -93,7 +93,7 @@ def _overlap_portal(
     pts_u: np.ndarray,
     pts_v: np.ndarray,
     tol: Tolerances,
-    blockers: Sequence[ConvexCell] = (),
+    blockers: Sequence[Blocker] = (),
 ) -> Portal | None:
     """The shared face of two coplanar face polygons, less the fixtures cut by the plane."""
     basis = _plane_basis(normal)
@@ -103,7 +103,7 @@ def _overlap_portal(
     shared = shapely.intersection(poly_u, poly_v)
     if shared.area <= tol.contact_area_m2:
         return None
-    sections = [_section(piece, normal, offset, basis, tol.plane_m) for piece in blockers]
+    sections = [_section(b, normal, offset, basis, tol.plane_m) for b in blockers]
     sections = [p for p in sections if p is not None and p.intersects(shared)]
     if sections:
         shared = shared.difference(shapely.union_all(sections))
@@ -117,22 +117,37 @@ def _overlap_portal(
     return Portal(u=u, v=v, area_m2=float(shared.area), centre_m=centre, normal=normal.copy())
 
 
+@dataclass(frozen=True, eq=False)
+class Blocker:
+    """A convex fixture piece as its vertices and edges, to cut portals with."""
+
+    vertices_m: np.ndarray
+    edges: np.ndarray  # (E, 2) vertex indices
+
+
+def blockers(pieces: Sequence[ConvexCell]) -> list[Blocker]:
+    """The pieces' vertices and unique edges, computed once for every portal they may cut."""
+    out = []
+    for piece in pieces:
+        tri = piece.faces
+        pairs = np.vstack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        out.append(Blocker(piece.vertices_m, np.unique(np.sort(pairs, axis=1), axis=0)))
+    return out
+
+
 def _section(
-    piece: ConvexCell, normal: np.ndarray, offset: float, basis: np.ndarray, tol_m: float
+    blocker: Blocker, normal: np.ndarray, offset: float, basis: np.ndarray, tol_m: float
 ) -> Polygon | None:
     """Where the plane ``normal . p + offset = 0`` cuts a convex piece, in plane coordinates."""
-    side = piece.vertices_m @ normal + offset
+    vertices, edges = blocker.vertices_m, blocker.edges
+    side = vertices @ normal + offset
     if side.min() >= -tol_m or side.max() <= tol_m:
         return None  # the piece lies on one side (touching at most)
-    tri = piece.faces
-    edges = np.unique(
-        np.sort(np.vstack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0
-    )
     sa, sb = side[edges[:, 0]], side[edges[:, 1]]
     cut = sa * sb < 0
     t = sa[cut] / (sa[cut] - sb[cut])
-    pa, pb = piece.vertices_m[edges[cut, 0]], piece.vertices_m[edges[cut, 1]]
-    points = np.vstack([pa + (pb - pa) * t[:, None], piece.vertices_m[np.abs(side) <= tol_m]])
+    pa, pb = vertices[edges[cut, 0]], vertices[edges[cut, 1]]
+    points = np.vstack([pa + (pb - pa) * t[:, None], vertices[np.abs(side) <= tol_m]])
     return _polygon(points, basis)
 
 
@@ -142,7 +157,7 @@ def shared_face(
     faces_a: list[Face],
     faces_b: list[Face],
     tol: Tolerances,
-    blockers: Sequence[ConvexCell] = (),
+    cut_by: Sequence[Blocker] = (),
 ) -> Portal | None:
     """The largest portal between cells ``a`` and ``b`` over their opposite coincident faces."""
     best: Portal | None = None
@@ -150,13 +165,7 @@ def shared_face(
         for fb in faces_b:
             if np.dot(fa.normal, fb.normal) > -1 + 1e-9 or abs(fa.offset + fb.offset) > tol.plane_m:
                 continue
-            near = [
-                p
-                for p in blockers
-                if np.all(p.bounds_m[0] <= fa.points.max(axis=0) + tol.plane_m)
-                and np.all(fa.points.min(axis=0) - tol.plane_m <= p.bounds_m[1])
-            ]
-            portal = _overlap_portal(a, b, fa.normal, fa.offset, fa.points, fb.points, tol, near)
+            portal = _overlap_portal(a, b, fa.normal, fa.offset, fa.points, fb.points, tol, cut_by)
             if portal is not None and (best is None or portal.area_m2 > best.area_m2):
                 best = portal
     return best
@@ -166,7 +175,7 @@ def outside_portals(
     faces: list[list[Face]],
     scene: WorkCell,
     tol: Tolerances,
-    blockers: Sequence[ConvexCell] = (),
+    cut_by: Sequence[Blocker] = (),
 ) -> dict[int, Portal]:
     """Each cell's largest face on a side wall of the work volume, as its portal to ``-1``."""
     lo, hi = scene.work_bounds_board
@@ -188,7 +197,7 @@ def outside_portals(
                 ):
                     continue
                 portal = _overlap_portal(
-                    OUTSIDE, k, -normal, -offset, face.points, face.points, tol, blockers
+                    OUTSIDE, k, -normal, -offset, face.points, face.points, tol, cut_by
                 )
                 if portal is not None:
                     previous = portals.get(k)
