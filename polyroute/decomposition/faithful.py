@@ -68,7 +68,7 @@ def simple_free_part(polygon: Polygon, obstacles: object) -> bool:
     return len(parts) == 1 and len(parts[0].interiors) == 0
 
 
-def free_parts(line: LineString, obstacles: object) -> int:
+def free_parts(line: object, obstacles: object) -> int:
     """Number of separate free stretches of ``line`` outside ``obstacles``."""
     free = line.difference(obstacles)
     return sum(1 for p in shapely.get_parts(free) if p.length > SNAP_M)
@@ -84,7 +84,7 @@ def faithful_cell(xy: np.ndarray, obstacles: object, skeleton_xy: set[tuple]) ->
         cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
         if cross <= 1e-12 * max(np.linalg.norm(b - a) * np.linalg.norm(c - b), 1e-30):
             return False
-    return obstacles is None or simple_free_part(Polygon(xy), obstacles)
+    return simple_free_part(Polygon(xy), obstacles)
 
 
 def check_portals(polygons: list[np.ndarray], obstacles: object) -> None:
@@ -98,8 +98,7 @@ def check_portals(polygons: list[np.ndarray], obstacles: object) -> None:
             shared = shape.intersection(shapes[b])
             if shared.length <= SNAP_M:
                 continue
-            free = shared.difference(obstacles) if obstacles is not None else shared
-            if sum(1 for p in shapely.get_parts(free) if p.length > SNAP_M) > 1:
+            if free_parts(shared, obstacles) > 1:
                 raise DecompositionError(
                     f"corners partition: open cells {a} and {b} share a portal split by a "
                     f"fixture; use the 'layered' backend for this scene"
