@@ -167,3 +167,41 @@ class CableSimulator(Protocol):
     def cable_points(self) -> np.ndarray:
         """(segments + 1, 3) world points along the cable's centre line [m]."""
         ...
+
+
+def cable_polyline(points_m: object, radius_m: float) -> tuple[np.ndarray, float]:
+    """The (N, 3) points of a cable to lay, checked, and the polyline's length [m].
+
+    Raises:
+        SimulationError: not a finite (N >= 2, 3) polyline, or too short for the radius.
+    """
+    points = np.asarray(points_m, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
+        raise SimulationError(f"cable points must have shape (N >= 2, 3), got {points.shape}")
+    if not np.isfinite(points).all():
+        raise SimulationError("cable points must be finite numbers [m]")
+    length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    if length <= 10 * radius_m:
+        raise SimulationError(f"a {length:.4f} m cable is too short for a {radius_m} m radius")
+    return points, length
+
+
+def evenly_spaced(points: np.ndarray, segments: int) -> np.ndarray:
+    """``segments + 1`` points at equal arc-length steps along a polyline, ends kept."""
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(steps)])
+    keep = np.concatenate([[True], steps > 0])
+    s = np.linspace(0.0, float(arc[-1]), segments + 1)
+    return np.column_stack([np.interp(s, arc[keep], points[keep][:, k]) for k in range(3)])
+
+
+def finite_point(value: object, name: str) -> np.ndarray:
+    """``value`` as a finite (3,) point [m].
+
+    Raises:
+        SimulationError: naming ``name``, when it is not one.
+    """
+    point = np.asarray(value, dtype=float).reshape(-1)
+    if point.shape != (3,) or not np.isfinite(point).all():
+        raise SimulationError(f"{name} must be a finite (3,) point [m], got {value!r}")
+    return point

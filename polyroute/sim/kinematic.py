@@ -43,7 +43,15 @@ import numpy as np
 from polyroute.decomposition.base import ConvexCell
 from polyroute.lazy import lazy_module
 from polyroute.scene import WorkCell
-from polyroute.sim.base import CableParams, SimOptions, SimResult, SimulationError
+from polyroute.sim.base import (
+    CableParams,
+    SimOptions,
+    SimResult,
+    SimulationError,
+    cable_polyline,
+    evenly_spaced,
+    finite_point,
+)
 from polyroute.sim.footprints import Footprints
 from polyroute.transforms import inverse, transform_points
 
@@ -152,23 +160,9 @@ class KinematicCableSimulator:
                 the settled cable passes through a fixture.
         """
         start = time.perf_counter()
-        points = np.asarray(points_m, dtype=float)
-        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
-            raise SimulationError(f"cable points must have shape (N >= 2, 3), got {points.shape}")
-        if not np.isfinite(points).all():
-            raise SimulationError("cable points must be finite numbers [m]")
-        board = transform_points(self._T_board_world, points)
-        steps = np.linalg.norm(np.diff(board, axis=0), axis=1)
-        length = float(steps.sum())
-        if length <= 10 * self._cable.radius_m:
-            raise SimulationError(
-                f"a {length:.4f} m cable is too short for a {self._cable.radius_m} m radius"
-            )
+        points, length = cable_polyline(points_m, float(self._cable.radius_m))
         segments = max(int(round(length / self.kinematic.segment_m)), 2)
-        arc = np.concatenate([[0.0], np.cumsum(steps)])
-        keep = np.concatenate([[True], steps > 0])
-        s = np.linspace(0.0, length, segments + 1)
-        nodes = np.column_stack([np.interp(s, arc[keep], board[keep][:, k]) for k in range(3)])
+        nodes = evenly_spaced(transform_points(self._T_board_world, points), segments)
         self._nodes = np.ascontiguousarray(nodes)
         self._rest_m = length / segments
         self._length_m = length
@@ -215,7 +209,7 @@ class KinematicCableSimulator:
         vias = [_board_point(to_board, v, "via_m") for v in via_m]
         tangent = None
         if place_tangent is not None:
-            tangent = to_board[:3, :3] @ _point(place_tangent, "place_tangent")
+            tangent = to_board[:3, :3] @ finite_point(place_tangent, "place_tangent")
         segment, t, grasp_point, pick_error = _nearest_on_polyline(nodes, pick)
         grasp = segment + 1 if t >= 0.5 else segment
         path = self._path(grasp_point, place, pick, tangent, vias)
@@ -455,12 +449,5 @@ def _nearest_on_polyline(
     return k, float(t[k]), closest[k].copy(), float(dist[k])
 
 
-def _point(value: Any, name: str) -> np.ndarray:
-    point = np.asarray(value, dtype=float).reshape(-1)
-    if point.shape != (3,) or not np.isfinite(point).all():
-        raise SimulationError(f"{name} must be a finite (3,) point [m], got {value!r}")
-    return point
-
-
 def _board_point(T_board_world: np.ndarray, value: Any, name: str) -> np.ndarray:
-    return transform_points(T_board_world, _point(value, name)[None])[0]
+    return transform_points(T_board_world, finite_point(value, name)[None])[0]

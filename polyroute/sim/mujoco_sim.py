@@ -33,7 +33,15 @@ from shapely.geometry import MultiPoint
 from polyroute.backends import import_mujoco
 from polyroute.decomposition.base import ConvexCell
 from polyroute.scene import WorkCell
-from polyroute.sim.base import CableParams, SimOptions, SimResult, SimulationError
+from polyroute.sim.base import (
+    CableParams,
+    SimOptions,
+    SimResult,
+    SimulationError,
+    cable_polyline,
+    evenly_spaced,
+    finite_point,
+)
 from polyroute.sim.footprints import Footprints
 from polyroute.transforms import inverse, transform_points
 
@@ -113,22 +121,9 @@ class MujocoCableSimulator:
             SimulationError: the points are not a finite (N, 3) polyline of positive length.
         """
         start = time.perf_counter()
-        points = np.asarray(points_m, dtype=float)
-        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 2:
-            raise SimulationError(f"cable points must have shape (N >= 2, 3), got {points.shape}")
-        if not np.isfinite(points).all():
-            raise SimulationError("cable points must be finite numbers [m]")
-        steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-        length = float(steps.sum())
-        if length <= 10 * self._cable.radius_m:
-            raise SimulationError(
-                f"a {length:.4f} m cable is too short for a {self._cable.radius_m} m radius"
-            )
+        points, length = cable_polyline(points_m, float(self._cable.radius_m))
         n = self._cable.segments
-        arc = np.concatenate([[0.0], np.cumsum(steps)])
-        keep = np.concatenate([[True], steps > 0])
-        s = np.linspace(0.0, length, n + 1)
-        chain = np.column_stack([np.interp(s, arc[keep], points[keep][:, k]) for k in range(3)])
+        chain = evenly_spaced(points, n)
         self._use_model(length)
         mj, model, data = self._mj, self._model, self._data
         mj.mj_resetData(model, data)
@@ -169,10 +164,10 @@ class MujocoCableSimulator:
         """
         self._require_cable()
         start = time.perf_counter()
-        pick = _point(pick_m, "pick_m")
-        place = _point(place_m, "place_m")
-        holds = [_point(h, "hold_m") for h in hold_m]
-        vias = [_point(v, "via_m") for v in via_m]
+        pick = finite_point(pick_m, "pick_m")
+        place = finite_point(place_m, "place_m")
+        holds = [finite_point(h, "hold_m") for h in hold_m]
+        vias = [finite_point(v, "via_m") for v in via_m]
         if len(holds) > MAX_HOLDS:
             raise SimulationError(f"at most {MAX_HOLDS} hold points, got {len(holds)}")
         model, data = self._model, self._data
@@ -490,13 +485,6 @@ class MujocoCableSimulator:
 
     def _result(self, start: float, sim_time_s: float) -> SimResult:
         return SimResult(sim_time_s, time.perf_counter() - start, False, float("nan"))
-
-
-def _point(value: object, name: str) -> np.ndarray:
-    point = np.asarray(value, dtype=float).reshape(-1)
-    if point.shape != (3,) or not np.isfinite(point).all():
-        raise SimulationError(f"{name} must be a finite (3,) point [m], got {value!r}")
-    return point
 
 
 def _parallel_frames(directions: np.ndarray) -> list[np.ndarray]:
