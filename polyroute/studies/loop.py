@@ -7,7 +7,6 @@ failure becomes a record; :func:`run_task` never raises.
 
 from __future__ import annotations
 
-import inspect
 import json
 import threading
 import time
@@ -155,7 +154,6 @@ def closed_loop(
     t0 = time.perf_counter()
     graph, sim = context.graph, context.simulator
     state = PolicyState()
-    via = _accepts_via(sim)
     iterations: list[Iteration] = []
     actions = tunnel_steps = 0
     sim_time = 0.0
@@ -193,9 +191,12 @@ def closed_loop(
                 if step.pick_end is not None:
                     pick = sim.cable_points()[0 if step.pick_end == "head" else -1]
                 holds = step.hold_m if options.hold_fixed_points else ()
-                extra = {"via_m": step.via_m} if via else {}
                 result = sim.pick_and_place(
-                    pick, step.place_m, place_tangent=step.place_tangent, hold_m=holds, **extra
+                    pick,
+                    step.place_m,
+                    place_tangent=step.place_tangent,
+                    hold_m=holds,
+                    via_m=step.via_m,
                 )
                 actions += 1
                 tunnel_steps += step.tunnel
@@ -208,7 +209,7 @@ def closed_loop(
                         "place_m": np.round(step.place_m, 5).tolist(),
                         "segment": result.picked_segment,
                         "holds": len(holds),
-                        "via": len(step.via_m) if via else 0,
+                        "via": len(step.via_m),
                         "place_error_m": result.place_error_m,
                         **({} if step.predicted is None else {"predicted": list(step.predicted)}),
                     }
@@ -262,17 +263,6 @@ def closed_loop(
         sim_time_s=sim_time,
         wall_time_s=setup_time_s + time.perf_counter() - t0,
         scenario_attempts=attempts,
-    )
-
-
-def _accepts_via(sim: Any) -> bool:
-    """Whether the simulator's ``pick_and_place`` takes ``via_m`` (waypoints to carry through)."""
-    try:
-        parameters = inspect.signature(sim.pick_and_place).parameters
-    except (TypeError, ValueError):
-        return False
-    return "via_m" in parameters or any(
-        p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()
     )
 
 
