@@ -185,7 +185,7 @@ def next_action_row(
         edit = plan_route(config.vertices, goal.vertices, graph=ours.graph)
         t2 = time.perf_counter()
         manip.manipulation_plan(
-            edit, ours.graph, current_points=config, goal_points=goal, max_actions=1, max_steps=1
+            edit, ours.graph, current_points=config, goal_points=goal, max_moves=1
         )
         t3 = time.perf_counter()
         for key, dt in zip(stages, (t1 - t0, t2 - t1, t3 - t2), strict=True):

@@ -56,7 +56,14 @@ def test_route_json_with_robot(capsys):
     )
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
-    assert len(doc["steps"]) == doc["plan"]["cost"]
+    outcome = doc["outcome"]
+    assert outcome["reached_goal"] and outcome["simulated"] and outcome["stopped"] == "goal reached"
+    assert outcome["steps"] == len(doc["steps"]) >= outcome["moves"] >= 1
+    assert [s["move"] for s in doc["steps"]] == sorted(s["move"] for s in doc["steps"])
+    distances = [s["predicted_distance"] for s in doc["steps"]]
+    assert distances[0] < doc["plan"]["cost"] and distances[-1] == 0
+    assert doc["steps"][-1]["executed"] == outcome["final"]
+    assert any(s["tunnel"] for s in doc["steps"])  # the current cable lies under bridge_1
     assert len(doc["robot"]["steps"]) == len(doc["steps"])
     for motion in doc["robot"]["steps"]:
         names = [w["name"] for w in motion["waypoints"]]

@@ -1,3 +1,5 @@
+"""Manipulation: an edit plan as moves a cable can do, executed on a simulator move by move."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -10,7 +12,9 @@ from polyroute.encoding import encode, read_cable
 from polyroute.errors import ManipulationError
 from polyroute.locate import locator_for
 from polyroute.manipulation import manipulation_plan, next_action
-from polyroute.routing import plan_route
+from polyroute.routing import edit_distance, plan_route
+from polyroute.sim import make_simulator
+from polyroute.sim.scenarios import random_cable
 
 SETTINGS = settings(
     max_examples=40,
@@ -26,108 +30,164 @@ def random_pair(graph, seed):
     return encode(cables[0], graph), encode(cables[1], graph)
 
 
+@pytest.fixture(scope="module")
+def kinematic(loaded_scenes):
+    """A kinematic engine per bundled scene."""
+    return {
+        name: make_simulator(loaded.scene, loaded.graph.fixture_pieces, engine="kinematic")
+        for name, loaded in loaded_scenes.items()
+    }
+
+
+def same_length_pair(loaded, sim, seed):
+    """A start and a goal of one cable (the same length), settled in ``sim``."""
+    rng = np.random.default_rng(seed)
+    length = float(rng.uniform(0.3, 0.5))
+    goal = random_cable(loaded.graph, sim, length_m=length, rng=rng)
+    start = random_cable(loaded.graph, sim, length_m=length, rng=rng)
+    return start.configuration, goal.configuration
+
+
 @SETTINGS
 @given(seed=st.integers(0, 5000), with_goal_points=st.booleans())
-def test_steps_realise_the_edit_plan(nist, seed, with_goal_points):
+def test_without_a_simulator_the_first_move_only(nist, seed, with_goal_points):
     g = nist.graph
     current, goal = random_pair(g, seed)
     edit = plan_route(current, goal, graph=g)
     plan = manipulation_plan(
         edit, g, current_points=current, goal_points=goal if with_goal_points else None
     )
-    # one elementary pick-and-place per unit of cost (1 + extra of every action)
-    assert plan.n_steps == edit.cost == sum(a.cost for a in edit.actions)
+    assert not plan.simulated
+    if edit.cost == 0:
+        assert not plan.moves and not plan.steps and plan.reached_goal
+        return
+    assert len(plan.moves) == 1 and "first move only" in plan.stopped
+    move = plan.moves[0]
+    assert move.start == tuple(current.vertices) and move.distance == edit.cost
+    assert len(plan.steps) == move.n_steps >= 1
     names = [s.name for s in plan.steps]
-    assert len(set(names)) == len(names)
+    assert names == [f"m1.{k + 1}" for k in range(len(names))]
     locate = locator_for(g).locate
-    for step in plan.steps:
-        # no pick in a tunnel cell, nor off the board
-        assert step.pick.vertex >= 0 and not g.is_tunnel(step.pick.vertex)
-        assert locate(step.pick.position_m[None])[0] == step.pick.vertex
+    d = edit.cost
+    for k, step in enumerate(plan.steps):
+        # a walk that lowers the distance, as predicted; the distance is the plan's cost model
+        assert g.is_walk(step.predicted)
+        assert step.predicted_distance == edit_distance(step.predicted, goal.vertices, graph=g)
+        assert step.predicted_distance < d
+        d = step.predicted_distance
+        assert step.executed is None and step.as_predicted is None
         assert np.isclose(np.linalg.norm(step.pick.tangent), 1.0)
-        if step.phase in ("move", "free_end"):  # picked where the cable lies
+        if k == 0:  # picked where the cable lies, never in a tunnel cell
             assert np.allclose(step.pick.position_m, current.samples_m[step.pick.sample])
-        if step.phase == "free_end":  # the freed end is laid on the board, within reach
-            assert step.place.vertex >= 0 and not g.is_tunnel(step.place.vertex)
-        action = edit.actions[step.action_index]
-        assert step.kind == action.op != "keep"
-        if step.phase in ("move", "tunnel_move") and action.op in ("replace", "insert"):
-            if step.place.source == "goal cable":
-                assert (
-                    np.any(np.all(np.isclose(goal.samples_m, step.place.position_m), axis=1))
-                    or edit.reversed
-                )
-            if step.place.source in ("cell", "goal cable") and step.place.vertex >= 0:
-                assert locate(step.place.position_m[None])[0] == action.vertex_to
-        for fixed in (step.fixed_before, step.fixed_after):
-            if fixed is not None:
-                assert not g.is_tunnel(fixed.vertex)
-    # tunnel actions are expanded symmetrically: k frees, one move, k restores
-    for index, action in enumerate(edit.actions):
-        phases = [s.phase for s in plan.steps if s.action_index == index]
-        if action.cost > 1:
-            k = (action.cost - 1) // 2
-            assert phases == ["free_end"] * k + ["tunnel_move"] + ["restore"] * k
+            assert step.pick.vertex == current.sample_vertices[step.pick.sample]
+            assert not g.is_tunnel(step.pick.vertex)
+        if step.place.vertex >= 0 and step.place.source in ("cell", "goal cable"):
+            assert locate(step.place.position_m[None])[0] == step.place.vertex
+    assert plan.final == move.predicted == plan.steps[-1].predicted
 
 
-@SETTINGS
-@given(seed=st.integers(0, 5000), limit=st.integers(0, 4))
-def test_max_steps_gives_the_first_steps_of_the_full_plan(nist, seed, limit):
-    g = nist.graph
-    current, goal = random_pair(g, seed)
-    edit = plan_route(current, goal, graph=g)
-    full = manipulation_plan(edit, g, current_points=current, goal_points=goal)
-    first = manipulation_plan(edit, g, current_points=current, goal_points=goal, max_steps=limit)
-    assert len(first.steps) == min(limit, len(full.steps))
-    for a, b in zip(first.steps, full.steps, strict=False):
-        assert (a.name, a.phase, a.pick.sample, a.place.vertex) == (
-            b.name,
-            b.phase,
-            b.pick.sample,
-            b.place.vertex,
+@pytest.mark.parametrize("name", ["nist_board", "two_level"])
+def test_simulated_plans_reach_the_goal_move_by_move(loaded_scenes, kinematic, name):
+    loaded, sim = loaded_scenes[name], kinematic[name]
+    g = loaded.graph
+    reached = 0
+    seeds = range(12)
+    for seed in seeds:
+        current, goal = same_length_pair(loaded, sim, seed)
+        edit = plan_route(current, goal, graph=g)
+        plan = manipulation_plan(edit, g, current_points=current, goal_points=goal, simulator=sim)
+        assert plan.simulated
+        reached += plan.reached_goal
+        assert plan.reached_goal == (edit_distance(plan.final, goal.vertices, graph=g) == 0)
+        if plan.reached_goal:
+            assert plan.stopped == "goal reached"
+        # each move starts where the simulated cable was after the previous one
+        for index, move in enumerate(plan.moves):
+            steps = [s for s in plan.steps if s.move_index == index]
+            assert steps and all(s.executed is not None for s in steps)
+            after = steps[-1].executed
+            if index + 1 < len(plan.moves):
+                assert plan.moves[index + 1].start == after
+            for s in steps:
+                assert g.is_walk(s.predicted)
+                assert s.as_predicted == (s.predicted == tuple(_reduced(s.executed)))
+        if plan.steps:
+            assert plan.final == plan.steps[-1].executed
+        # the simulator holds the cable the plan ends with
+        assert tuple(encode(sim.cable_points(), g).vertices) == plan.final
+    assert reached >= len(seeds) - 1
+
+
+def _reduced(vertices):
+    from polyroute.sequences import reduce_slack
+
+    return reduce_slack(tuple(vertices))
+
+
+def test_a_simulated_end_step_grasps_the_end_as_it_lies(nist, kinematic):
+    g, sim = nist.graph, kinematic["nist_board"]
+    for seed in range(40):
+        current, goal = same_length_pair(nist, sim, seed)
+        edit = plan_route(current, goal, graph=g)
+        plan = manipulation_plan(edit, g, current_points=current, goal_points=goal, simulator=sim)
+        ends = [s for s in plan.steps if s.pick_end is not None]
+        if len(plan.moves) >= 2 and ends:
+            break
+    else:
+        pytest.fail("no plan of two moves with an end grasp in 40 seeds")
+    # replay: before every step the pick lies on the simulated cable (the end, for end grasps)
+    sim.reset(current.samples_m)
+    for s in plan.steps:
+        points = sim.cable_points()
+        if s.pick_end is not None:
+            end = points[0] if s.pick_end == "head" else points[-1]
+            assert np.linalg.norm(s.pick.position_m - end) < 1e-6
+        else:
+            gaps = np.linalg.norm(points - s.pick.position_m, axis=1)
+            assert gaps.min() < 0.01
+        sim.pick_and_place(
+            s.pick.position_m, s.place.position_m, place_tangent=s.place.tangent, via_m=s.via_m
         )
-        assert np.allclose(a.place.position_m, b.place.position_m)
+        assert tuple(encode(sim.cable_points(), g).vertices) == s.executed
 
 
-def test_bundled_demo_plan(nist):
+def test_bundled_demo_cables_reach_their_goal_through_a_tunnel(nist, kinematic):
     g = nist.graph
     folder = nist.scene.folder / "cables"
     current = encode(read_cable(folder / "current.csv"), g)
     goal = encode(read_cable(folder / "goal.csv"), g)
     edit = plan_route(current, goal, graph=g)
-    plan = manipulation_plan(edit, g, current_points=current, goal_points=goal)
-    assert plan.n_steps == edit.cost
-    assert any(s.phase == "tunnel_move" for s in plan.steps)  # it leaves bridge_1
-    kinds = {s.kind for s in plan.steps}
-    assert kinds <= {"replace", "remove", "insert"}
-    # fixed points bracket the pick along the cable for single moves
-    for s in plan.steps:
-        if s.phase == "move" and s.fixed_before is not None and s.fixed_after is not None:
-            assert s.fixed_before.arc_length_m < s.fixed_after.arc_length_m
+    sim = kinematic["nist_board"]
+    plan = manipulation_plan(edit, g, current_points=current, goal_points=goal, simulator=sim)
+    assert plan.reached_goal, plan.stopped
+    assert any(s.tunnel for s in plan.steps)  # the current cable lies under bridge_1
+    assert {s.kind for s in plan.steps} <= {"end", "stretch", "thread"}
 
 
-def test_plan_for_another_cable_is_refused(nist):
+def test_plan_for_another_cable_or_a_bad_limit_is_refused(nist):
     g = nist.graph
     current, goal = random_pair(g, 1)
     other, _ = random_pair(g, 2)
     edit = plan_route(current, goal, graph=g)
-    if other.vertices != current.vertices:
-        with pytest.raises(ManipulationError, match="was made for"):
-            manipulation_plan(edit, g, current_points=other)
+    assert other.vertices != current.vertices
+    with pytest.raises(ManipulationError, match="was made for"):
+        manipulation_plan(edit, g, current_points=other)
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ManipulationError, match="max_moves must be a positive integer"):
+            manipulation_plan(edit, g, current_points=current, max_moves=bad)
 
 
 def test_next_action(nist):
     g = nist.graph
     current, goal = random_pair(g, 7)
     result = next_action(current.samples_m, goal, g)
-    full = manipulation_plan(
-        result.edit_plan, g, current_points=result.plan.current, goal_points=goal
+    first = manipulation_plan(
+        result.edit_plan, g, current_points=result.plan.current, goal_points=goal, max_moves=1
     )
-    assert result.edit_plan.cost == plan_route(current, goal, graph=g).cost
-    if full.steps:
-        assert result.step.name == full.steps[0].name
-        assert np.allclose(result.step.pick.position_m, full.steps[0].pick.position_m)
-        assert np.allclose(result.step.place.position_m, full.steps[0].place.position_m)
+    assert result.edit_plan.cost == plan_route(current, goal, graph=g).cost > 0
+    assert result.step.name == first.steps[0].name == "m1.1"
+    assert np.allclose(result.step.pick.position_m, first.steps[0].pick.position_m)
+    assert np.allclose(result.step.place.position_m, first.steps[0].place.position_m)
     assert result.time_s > 0
     # matched already: no step
     done = next_action(current.samples_m, current.vertices, g)
@@ -156,7 +216,7 @@ def test_roomy_search_matches_its_definition(nist, seed, lo, width, target, enou
     # the compiled outward search against the plain definition: among the graspable samples of
     # [lo, hi), the one nearest the target with clearance >= enough (lower index on a tie), else
     # the one with the most clearance (lowest index on a tie), else none
-    from polyroute.manipulation import _RoomySearch, fixture_clearance_m
+    from polyroute.moves.points import _RoomySearch, fixture_clearance_m
 
     g = nist.graph
     config, _ = random_pair(g, seed)
@@ -186,7 +246,7 @@ def test_roomy_search_breaks_ties_towards_the_lower_index(nist):
     # a sample whose clearance is a strict local minimum: with "enough" between its clearance
     # and its neighbours', both neighbours qualify at distance 1; the lower one wins, as in
     # the definition (argmin over increasing indices)
-    from polyroute.manipulation import _RoomySearch, fixture_clearance_m
+    from polyroute.moves.points import _RoomySearch, fixture_clearance_m
 
     g = nist.graph
     found = 0

@@ -11,7 +11,7 @@ from polyroute.encoding import encode
 from polyroute.moves import SymbolicMove, SymbolicStep
 from polyroute.sim.base import SimResult
 from polyroute.studies.loop import _Context, closed_loop
-from polyroute.studies.memory import MoveMemory
+from polyroute.moves.memory import MoveMemory
 from polyroute.studies.options import StudyOptions, TrialSpec
 from polyroute.studies.records import Iteration, TrialRecord
 

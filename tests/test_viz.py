@@ -32,17 +32,23 @@ def demo(tmp_path_factory):
     from polyroute.robot import UR3, plan_motions  # pinocchio before coacd
     from polyroute.routing import plan_route
     from polyroute.scene import load_scene
+    from polyroute.sim import make_simulator
 
     scene = load_scene("nist_board")
     d = decompose(scene, cache_dir=tmp_path_factory.mktemp("cache"))
     g = build_graph(d, scene)
     current = encode(read_cable(CABLES / "current.csv"), g)
     goal = encode(read_cable(CABLES / "goal.csv"), g)
+    simulator = make_simulator(scene, g.fixture_pieces, engine="kinematic")
     plan = manipulation_plan(
-        plan_route(current, goal, graph=g), g, current_points=current, goal_points=goal
+        plan_route(current, goal, graph=g),
+        g,
+        current_points=current,
+        goal_points=goal,
+        simulator=simulator,
     )
     robot = UR3(T_world_base=scene.T_world_base)
-    # the first two steps plan; later ones hit fixtures (robot stage, not ours)
+    # the first two steps are enough to show the robot layer
     robot_plan = plan_motions(
         robot, types.SimpleNamespace(steps=plan.steps[:2]), scene, fixture_pieces=d.fixture_pieces
     )
@@ -102,7 +108,7 @@ def test_every_layer_headless(demo, tmp_path, capfd):
     assert {"/polyroute/graph/edges", "/polyroute/graph/outside"} <= paths
     kinds = {step.kind for step in demo.manipulation.steps}
     assert all(any(p.startswith(f"/polyroute/plan/{k}/") for p in paths) for k in kinds)
-    assert "/polyroute/plan/fixed" in paths
+    assert "/polyroute/plan/held" in paths
     assert any(p.startswith("/polyroute/robot/gripper") for p in paths)
     assert all(
         p.startswith("/polyroute") or (p.split("/") + [""])[1] in _MESHCAT_NODES for p in paths

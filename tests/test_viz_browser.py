@@ -34,14 +34,20 @@ def _demo_html(path: Path, cache_dir: Path) -> Path:
     from polyroute.robot import UR3, plan_motions  # pinocchio before coacd
     from polyroute.routing import plan_route
     from polyroute.scene import load_scene
+    from polyroute.sim import make_simulator
 
     scene = load_scene("nist_board")
     d = decompose(scene, cache_dir=cache_dir)
     g = build_graph(d, scene)
     current = encode(read_cable(CABLES / "current.csv"), g)
     goal = encode(read_cable(CABLES / "goal.csv"), g)
+    simulator = make_simulator(scene, g.fixture_pieces, engine="kinematic")
     plan = manipulation_plan(
-        plan_route(current, goal, graph=g), g, current_points=current, goal_points=goal
+        plan_route(current, goal, graph=g),
+        g,
+        current_points=current,
+        goal_points=goal,
+        simulator=simulator,
     )
     robot = UR3(T_world_base=scene.T_world_base)
     robot_plan = plan_motions(

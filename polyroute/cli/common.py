@@ -73,6 +73,17 @@ def load(args: argparse.Namespace) -> LoadedScene:
     return LoadedScene(scene, decomposition, build_graph(decomposition, scene))
 
 
+def simulator_for(loaded: LoadedScene, engine: str) -> Any:
+    """A cable simulator (``kinematic`` or ``mujoco``) of the loaded scene's fixtures."""
+    from polyroute.sim import make_simulator
+
+    return make_simulator(
+        loaded.scene,
+        loaded.graph.fixture_pieces,
+        engine=engine,  # type: ignore[arg-type]  # argparse choices are ENGINES
+    )
+
+
 def to_jsonable(value: Any) -> Any:
     """Convert numpy values (recursively) into plain JSON types."""
     if isinstance(value, np.ndarray):

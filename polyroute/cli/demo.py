@@ -7,17 +7,21 @@ import importlib
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from polyroute.cables import cable_through_walk, random_cable_walk
-from polyroute.cli.common import LoadedScene, add_scene_arguments, load
+from polyroute.cli.common import LoadedScene, add_scene_arguments, load, simulator_for
 from polyroute.cli.plan import format_table
 from polyroute.cli.route import format_robot, format_steps, plan_robot
 from polyroute.encoding import Configuration, encode, read_cable
 from polyroute.errors import PolyrouteError, SceneError
 from polyroute.manipulation import manipulation_plan
 from polyroute.routing import plan_route
+from polyroute.sim.scenarios import random_cable
+
+#: Length range of the random cables ``--seed`` draws (the study's default) [m].
+DEMO_LENGTH_RANGE_M = (0.3, 0.5)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -46,8 +50,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def demo_cables(loaded: LoadedScene, seed: int | None) -> tuple[Configuration, Configuration]:
-    """The current and goal configurations: bundled files, or random cables from ``seed``."""
+def demo_cables(
+    loaded: LoadedScene, seed: int | None, simulator: Any
+) -> tuple[Configuration, Configuration]:
+    """The current and goal cables: bundled files, or one random cable's two lies from ``seed``.
+
+    Random cables are drawn as the study draws them (:func:`polyroute.sim.scenarios.random_cable`:
+    one length, 0.3-0.5 m, settled in ``simulator``), so the goal is one the cable can reach.
+    """
     graph = loaded.graph
     if seed is None:
         folder = loaded.scene.folder
@@ -59,11 +69,10 @@ def demo_cables(loaded: LoadedScene, seed: int | None) -> tuple[Configuration, C
             )
         return tuple(encode(read_cable(f), graph) for f in files)  # type: ignore[return-value]
     rng = np.random.default_rng(seed)
-    height = loaded.scene.cable_radius_m
-    cables = [
-        cable_through_walk(graph, random_cable_walk(graph, rng), height_m=height) for _ in range(2)
-    ]
-    return encode(cables[0], graph), encode(cables[1], graph)
+    length = float(rng.uniform(*DEMO_LENGTH_RANGE_M))
+    goal = random_cable(graph, simulator, length_m=length, rng=rng)
+    current = random_cable(graph, simulator, length_m=length, rng=rng)
+    return current.configuration, goal.configuration
 
 
 def run(args: argparse.Namespace) -> int:
@@ -71,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     loaded = load(args)
     g = loaded.graph
-    current, goal = demo_cables(loaded, args.seed)
+    simulator = simulator_for(loaded, "kinematic")
+    current, goal = demo_cables(loaded, args.seed, simulator)
     print(
         f"work cell   {loaded.scene.name}: {len(loaded.scene.fixtures)} fixtures, "
         f"{len(g.cells)} convex cells ({len(g.tunnel_vertices)} tunnel cells), "
@@ -91,12 +101,13 @@ def run(args: argparse.Namespace) -> int:
     load_s = time.perf_counter() - t_load
     t_plan = time.perf_counter()
     edit = plan_route(current, goal, graph=g)
-    plan = manipulation_plan(edit, g, current_points=current, goal_points=goal)
+    plan = manipulation_plan(edit, g, current_points=current, goal_points=goal, simulator=simulator)
     plan_ms = (time.perf_counter() - t_plan) * 1e3
     print()
     print(format_table(edit))
     print(
-        f"planned in {plan_ms:.2f} ms: {plan.n_steps} elementary pick-and-place steps "
+        f"planned in {plan_ms:.2f} ms: {len(plan.moves)} moves, {plan.n_steps} pick-and-place "
+        f"steps, each move executed on the kinematic engine before the next is planned "
         f"(routing kernels loaded in {load_s:.2f} s before, once per process)"
     )
     print()

@@ -8,11 +8,18 @@ from typing import Any
 
 import numpy as np
 
-from polyroute.cli.common import LoadedScene, add_scene_arguments, load, print_json
+from polyroute.cli.common import (
+    LoadedScene,
+    add_scene_arguments,
+    load,
+    print_json,
+    simulator_for,
+)
 from polyroute.cli.plan import format_table, plan_to_json
 from polyroute.encoding import Configuration, configuration_from_string, encode, read_cable
-from polyroute.manipulation import ManipulationPlan, manipulation_plan
+from polyroute.manipulation import DEFAULT_MAX_MOVES, ManipulationPlan, manipulation_plan
 from polyroute.routing import plan_route
+from polyroute.sim import ENGINES
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,7 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "route",
         help="plan the pick-and-place steps from a current to a goal cable",
         description="Encode CURRENT (cable points file), plan to GOAL (a cable points file or "
-        "a configuration such as '-1 4 7 -1') and print every pick-and-place step.",
+        "a configuration such as '-1 4 7 -1') and print the pick-and-place steps of its "
+        "moves: each move is executed on a cable simulator and the next one planned on the "
+        "cable it left.",
     )
     add_scene_arguments(parser)
     parser.add_argument("current", metavar="CURRENT", help="current cable points file")
@@ -30,6 +39,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--directed",
         action="store_true",
         help="the cable has a fixed head and tail: do not try the reversed goal",
+    )
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="kinematic",
+        help="cable simulator the moves are executed on, one after the other, each planned on "
+        "the cable the previous one left (default: kinematic, a pick and place does what it "
+        "says; mujoco: physics)",
+    )
+    parser.add_argument(
+        "--max-moves",
+        type=positive_int,
+        default=DEFAULT_MAX_MOVES,
+        help="stop after this many moves (default: %(default)s)",
     )
     parser.add_argument(
         "--robot",
@@ -49,44 +72,76 @@ def goal_argument(text: str, loaded: LoadedScene) -> Configuration | tuple[int, 
     return configuration_from_string(text)
 
 
-def step_rows(plan: ManipulationPlan) -> list[dict[str, Any]]:
-    """One JSON-able row per manipulation step."""
+def positive_int(text: str) -> int:
+    """An argparse type: an integer of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
 
-    def point(p: Any) -> Any:
-        return None if p is None else np.round(p.position_m, 5).tolist()
+
+def step_rows(plan: ManipulationPlan) -> list[dict[str, Any]]:
+    """One JSON-able row per pick-and-place step."""
+
+    def point(p: Any) -> list[float]:
+        return np.round(np.asarray(p, dtype=float), 5).tolist()
 
     return [
         {
             "name": s.name,
-            "action": s.action_index,
+            "move": s.move_index,
             "kind": s.kind,
             "phase": s.phase,
-            "pick_m": point(s.pick),
-            "pick_arc_length_m": round(s.pick.arc_length_m, 5),
+            "pick_m": point(s.pick.position_m),
+            "pick_end": s.pick_end,
             "pick_vertex": s.pick.vertex,
-            "place_m": point(s.place),
+            "place_m": point(s.place.position_m),
             "place_vertex": s.place.vertex,
             "place_source": s.place.source,
-            "fixed_before_m": point(s.fixed_before),
-            "fixed_after_m": point(s.fixed_after),
+            "via_m": [point(v) for v in s.via_m],
+            "hold_m": [point(h) for h in s.hold_m],
+            "predicted": list(s.predicted),
+            "predicted_distance": s.predicted_distance,
+            "executed": None if s.executed is None else list(s.executed),
+            "tunnel": s.tunnel,
             "description": s.description,
         }
         for s in plan.steps
     ]
 
 
+def plan_summary(plan: ManipulationPlan) -> dict[str, Any]:
+    """The plan's outcome, JSON-able."""
+    return {
+        "moves": len(plan.moves),
+        "steps": plan.n_steps,
+        "reached_goal": plan.reached_goal,
+        "final": list(plan.final),
+        "stopped": plan.stopped,
+        "simulated": plan.simulated,
+    }
+
+
 def format_steps(plan: ManipulationPlan) -> str:
-    """The steps as a readable table (positions in millimetres)."""
+    """The steps as a readable table (positions in millimetres), then the outcome."""
 
     def mm(p: np.ndarray) -> str:
         return "(" + ", ".join(f"{v * 1000:6.1f}" for v in p) + ")"
 
-    lines = [f"{'step':<7} {'kind':<8} {'phase':<12} {'pick [mm]':<26} {'place [mm]':<26} what"]
+    lines = [f"{'step':<7} {'phase':<9} {'pick [mm]':<26} {'place [mm]':<26} what"]
     for s in plan.steps:
         lines.append(
-            f"{s.name:<7} {s.kind:<8} {s.phase:<12} {mm(s.pick.position_m):<26} "
+            f"{s.name:<7} {s.phase:<9} {mm(s.pick.position_m):<26} "
             f"{mm(s.place.position_m):<26} {s.description}"
         )
+        if s.executed is not None and not s.as_predicted:
+            lines.append(f"{'':<7} executed: {' '.join(map(str, s.executed))} (re-planned)")
+    outcome = "reaches the goal" if plan.reached_goal else f"stops: {plan.stopped}"
+    how = "executed on the simulator" if plan.simulated else "predicted"
+    lines.append(f"{len(plan.moves)} moves, {plan.n_steps} pick-and-place steps ({how}); {outcome}")
     return "\n".join(lines)
 
 
@@ -146,12 +201,15 @@ def run(args: argparse.Namespace) -> int:
         loaded.graph,
         current_points=current,
         goal_points=goal if isinstance(goal, Configuration) else None,
+        simulator=simulator_for(loaded, args.engine),
+        max_moves=args.max_moves,
     )
     robot_plan = plan_robot(loaded, plan) if args.robot else None
     if args.json:
         document: dict[str, Any] = {
             "scene": loaded.scene.name,
             "plan": plan_to_json(edit),
+            "outcome": plan_summary(plan),
             "steps": step_rows(plan),
         }
         if robot_plan is not None:

@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from polyroute.cli.common import add_scene_arguments, load
+from polyroute.cli.common import add_scene_arguments, load, simulator_for
 from polyroute.encoding import encode, read_cable
 from polyroute.errors import PolyrouteError
 
@@ -60,7 +60,13 @@ def run(args: argparse.Namespace) -> int:
         from polyroute.routing import plan_route
 
         edit_plan = plan_route(current, goal, graph=graph)
-        manipulation = manipulation_plan(edit_plan, graph, current_points=current, goal_points=goal)
+        manipulation = manipulation_plan(
+            edit_plan,
+            graph,
+            current_points=current,
+            goal_points=goal,
+            simulator=simulator_for(loaded, "kinematic"),
+        )
     robot = None
     if args.robot:
         from polyroute.robot import UR3

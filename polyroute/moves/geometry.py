@@ -24,20 +24,20 @@ the goal cable's stretch in that cell.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 
 from polyroute.cables import portal_point
 from polyroute.encoding import Configuration
 from polyroute.graph import SpatialGraph
-from polyroute.manipulation import (
+from polyroute.moves.points import (
     GRIPPER_ROOM_M,
     CablePoint,
+    GoalPlaces,
+    Graspable,
     PlacePoint,
-    _cable_point,
-    _Goal,
-    _Graspable,
+    cable_point,
+    end_grasp,
 )
 from polyroute.moves.symbolic import End, StepPhase, SymbolicMove, SymbolicStep
 from polyroute.sequences import OUTSIDE
@@ -122,9 +122,8 @@ class _Realiser:
     ) -> None:
         self.move, self.graph, self.current, self.variant = move, graph, current, variant
         self.height_m = height_m
-        self.grasp = _Graspable(current, graph)
-        view = SimpleNamespace(reversed=move.reversed, goal=move.goal)
-        self.places = _Goal(graph, view, goal, height_m)  # type: ignore[arg-type]
+        self.grasp = Graspable(current, graph)
+        self.places = GoalPlaces(graph, goal, move.reversed)
         self.points = goal is not None and len(self.places.spans) == len(move.goal)
         if self.points:
             gaps = np.linalg.norm(np.diff(self.places.samples, axis=0), axis=1)
@@ -168,19 +167,24 @@ class _Realiser:
         )
 
     def _tip_pick(self) -> tuple[CablePoint, End | None, float]:
-        """The cable's end, or the first sample out of a tunnel cell (and its arc from the end)."""
+        """A grasp of the end and its arc length from the end.
+
+        :func:`end_grasp`, or, when the end lies under a deck, the first sample out of the
+        tunnel cell.
+        """
         c, head = self.current, self.move.end == "head"
         n = len(c.samples_m)
         k = 0 if head else n - 1
         vertex = int(c.sample_vertices[k])
         end: End = "head" if head else "tail"
         if vertex == OUTSIDE or self.graph.graspable_mask[vertex + 1]:
-            return _cable_point(c, k), end, 0.0
+            pick, arc_m = end_grasp(c, self.graph, end)
+            return pick, end, arc_m
         order = range(n) if head else range(n - 1, -1, -1)
         mask = self.graph.graspable_mask
         inward = next((i for i in order if mask[c.sample_vertices[i] + 1]), k)
         arc = abs(float(c.arc_length_m[inward] - c.arc_length_m[k]))
-        return _cable_point(c, inward), None, arc
+        return cable_point(c, inward), None, arc
 
     def _stretch_pick(self) -> CablePoint:
         c, move = self.current, self.move
@@ -191,7 +195,7 @@ class _Realiser:
         else:  # nothing between the anchors: grasp at their crossing
             a, b = c.spans[move.i1 - 1][0], c.spans[move.i2][1]
             k = self.grasp.best_near(a, b, lo, enough_m=GRIPPER_ROOM_M)
-        return _cable_point(c, self.grasp.nearest(k))
+        return cable_point(c, self.grasp.nearest(k))
 
     def _stretch_place(self, last: bool) -> tuple[PlacePoint, tuple[np.ndarray, ...]]:
         move, g = self.move, self.move.goal
@@ -208,13 +212,11 @@ class _Realiser:
         spans = self.places.spans
         lo, hi = spans[j1 - 1][1], spans[j2][0]
         if hi > lo:
-            k = self.places._roomy(lo, hi, target=_arc_middle(self.goal_arc, lo, hi))
+            k = self.places.roomy(lo, hi, target=_arc_middle(self.goal_arc, lo, hi))
         else:
             k = lo
         element = _element_of(spans, k)
-        place = PlacePoint(
-            self.places.samples[k], self.places._tangent(k), g[element], "goal cable"
-        )
+        place = PlacePoint(self.places.samples[k], self.places.tangent(k), g[element], "goal cable")
         via = self._thinned(range(lo, k))
         return self._varied(place, element, last), via
 
@@ -232,12 +234,14 @@ class _Realiser:
         before = i - 1 if head else i + 1
         if 0 <= before < len(c.vertices) and c.vertices[before] == staging:
             a, b = c.spans[before]
-            mouth = b - 1 if head else a
+            # by the tunnel's mouth, where open fingers fit around the end to thread it
+            mouth = self.grasp.best_near(a, b, b - 1 if head else a, enough_m=GRIPPER_ROOM_M)
             indices = range(tip, mouth) if head else range(tip, mouth, -1)
             place = PlacePoint(c.samples_m[mouth], None, staging, "cell")
             return place, _thin(c.samples_m, c.arc_length_m, indices)
         centre = self.graph.representative_point(staging, height_m=self.height_m)
-        toward = step.result[1] if head else step.result[-2]
+        rest = step.result  # the cable after the step: the staging cell, then toward the tunnel
+        toward = (rest[1] if head else rest[-2]) if len(rest) > 1 else c.vertices[i]
         if self.graph.has_edge(staging, toward):
             gate = portal_point(self.graph, staging, toward, height_m=self.height_m)
             centre = 0.5 * (centre + gate)
@@ -281,7 +285,7 @@ class _Realiser:
             via = self._thinned(range(lo, k))
         k = int(min(max(k, 0), len(samples) - 1))
         element = _element_of(spans, k)
-        place = PlacePoint(samples[k], self.places._tangent(k), g[element], "goal cable")
+        place = PlacePoint(samples[k], self.places.tangent(k), g[element], "goal cable")
         return self._varied(place, element, last), (*through, *via)
 
     def _retrace(self, step: SymbolicStep, tip: int) -> tuple[np.ndarray, ...]:
@@ -377,7 +381,7 @@ class _Realiser:
         k = a + (b - a) // 4 if v == 2 else a + (3 * (b - a)) // 4
         k = min(max(k, a), b - 1)
         return PlacePoint(
-            self.places.samples[k], self.places._tangent(k), place.vertex, "goal cable"
+            self.places.samples[k], self.places.tangent(k), place.vertex, "goal cable"
         )
 
 

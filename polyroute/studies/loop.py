@@ -18,6 +18,7 @@ import numpy as np
 
 from polyroute.encoding import Configuration, encode
 from polyroute.errors import EncodingError, PolyrouteError
+from polyroute.moves.points import end_grasp
 from polyroute.routing import edit_distance
 from polyroute.sim.base import SimulationError
 from polyroute.studies.options import StudyOptions, TrialSpec, variant_name
@@ -188,8 +189,9 @@ def closed_loop(
                 if actions >= options.max_actions:
                     break
                 pick = step.pick_m
-                if step.pick_end is not None:
-                    pick = sim.cable_points()[0 if step.pick_end == "head" else -1]
+                if step.pick_end is not None and steps:  # the end as it lies now
+                    lies = encode(sim.cable_points(), graph)
+                    pick = end_grasp(lies, graph, step.pick_end)[0].position_m
                 holds = step.hold_m if options.hold_fixed_points else ()
                 result = sim.pick_and_place(
                     pick,

@@ -27,10 +27,9 @@ import numpy as np
 from polyroute.encoding import Configuration
 from polyroute.errors import PolyrouteError
 from polyroute.graph import SpatialGraph
-from polyroute.moves import SymbolicMove, candidate_moves, realise
+from polyroute.moves import MoveMemory, SymbolicMove, choose_move
 from polyroute.routing import EditAction, EditPlan, edit_distance, plan_route
 from polyroute.sequences import OUTSIDE
-from polyroute.studies.memory import MoveMemory
 
 PolicyName = Literal["modified", "plain", "naive"]
 POLICIES: tuple[str, ...] = ("modified", "plain", "naive")
@@ -47,9 +46,10 @@ class Step:
     """One elementary pick and place.
 
     Attributes:
-        phase: ``move``, ``free_end``, ``tunnel_move``, ``restore`` (from the manipulation
-            stage) or ``undo`` / ``lay`` (naive).
-        kind: the edit operation (``replace``, ``remove``, ``insert``) or the naive phase.
+        phase: a move's (``end``, ``stretch``, ``free_end``, ``thread``, ``restore``) or
+            ``undo`` / ``lay`` (naive).
+        kind: the move (``end``, ``stretch``, ``thread``) or the naive edit (``remove``,
+            ``insert``).
         pick_m: (3,) world pick point on the current cable [m].
         place_m: (3,) world place point [m].
         place_tangent: (3,) direction to lay the cable along there, or ``None``.
@@ -157,13 +157,11 @@ def _move_decision(
 ) -> Decision:
     """The best realisable move not tried on this configuration, as steps."""
     routed = time.perf_counter()
-    moves = candidate_moves(plan, graph)
-    if not moves:
+    choice = choose_move(plan, graph, current=current, goal=goal, memory=state.moves)
+    if choice is None:
         return Decision((), int(plan.cost), routed - start, time.perf_counter() - start)
-    configuration = tuple(current.vertices)
-    chosen, variant, why = state.moves.choose(configuration, moves)
-    state.moves.remember(configuration, chosen, variant)
-    move = realise(chosen, graph, current=current, goal=goal, variant=variant)
+    move, why = choice.move, choice.why
+    chosen, variant = move.symbolic, move.variant
     steps = tuple(
         Step(
             phase=s.phase,

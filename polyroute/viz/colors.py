@@ -1,7 +1,8 @@
 """Colours and sizes of every layer, in one frozen dataclass.
 
 Colours are ``0xRRGGBB`` integers (what three.js and meshcat take). The plan colours follow
-Figure 6 of the paper: removals red, replacements cyan, insertions green; fixed points white.
+Figure 6 of the paper in spirit: an end move green, a stretch re-lay cyan, freeing an end from
+a tunnel red (it takes cable out), threading amber, laying back light green; held points white.
 """
 
 from __future__ import annotations
@@ -32,12 +33,14 @@ class Palette:
         cable_current: colour of the current cable.
         cable_goal: colour of the goal cable.
         goal_opacity: opacity of the goal cable (so the current one shows through).
-        remove: colour of a removal arrow.
-        replace: colour of a replacement arrow.
-        insert: colour of an insertion arrow.
-        fixed_point: colour of a point a second arm holds.
-        fixed_point_radius_m: radius of a fixed-point sphere [m].
-        arrow_radius_m: shaft radius of a plan arrow [m].
+        end_step: colour of an end move's path (``end`` steps).
+        stretch_step: colour of a stretch re-lay's path.
+        free_end_step: colour of a step freeing an end by a tunnel.
+        thread_step: colour of a step threading an end through a tunnel.
+        restore_step: colour of a step laying an end back.
+        fixed_point: colour of a point a helper gripper holds.
+        fixed_point_radius_m: radius of a held-point sphere [m].
+        arrow_radius_m: shaft radius of a plan path [m].
         robot: colour of the arm links.
         gripper: colour of the gripper.
         background_top: top of the background gradient (RGB in 0..1).
@@ -58,9 +61,11 @@ class Palette:
     cable_current: int = 0xF97316
     cable_goal: int = 0x2563EB
     goal_opacity: float = 0.7
-    remove: int = 0xE11D2E
-    replace: int = 0x06B6D4
-    insert: int = 0x22C55E
+    end_step: int = 0x22C55E
+    stretch_step: int = 0x06B6D4
+    free_end_step: int = 0xE11D2E
+    thread_step: int = 0xF59E0B
+    restore_step: int = 0x86EFAC
     fixed_point: int = 0xFFFFFF
     fixed_point_radius_m: float = 0.005
     arrow_radius_m: float = 0.0018
@@ -69,11 +74,9 @@ class Palette:
     background_top: tuple[float, float, float] = (0.96, 0.97, 0.98)
     background_bottom: tuple[float, float, float] = (0.70, 0.74, 0.80)
 
-    def action_color(self, kind: str) -> int:
-        """Colour of a plan arrow for an action ``kind`` (``remove``, ``replace``, ``insert``)."""
-        return {"remove": self.remove, "replace": self.replace, "insert": self.insert}.get(
-            kind, self.graph_edge
-        )
+    def step_color(self, phase: str) -> int:
+        """Colour of a plan step's path by its phase (``end``, ``stretch``, ``free_end`` ...)."""
+        return getattr(self, f"{phase}_step", self.graph_edge)
 
 
 def cell_color(index: int, *, tunnel: bool = False) -> int:

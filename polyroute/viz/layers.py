@@ -161,29 +161,31 @@ def add_plan(
     lift_m: float = 0.004,
     palette: Palette = DEFAULT_PALETTE,
 ) -> None:
-    """Layer ``plan``: per step an arrow pick -> place at ``plan/<kind>/<step name>``.
+    """Layer ``plan``: per step the gripper's path pick -> via points -> place.
 
-    Arrows are lifted by ``lift_m`` so they show above the cable; the points a second arm holds
-    (``fixed_before`` / ``fixed_after`` of every step) are white spheres at ``plan/fixed``.
+    At ``plan/<phase>/<step name>``: a tube through the via points ending in an arrow at the
+    place, lifted by ``lift_m`` so it shows above the cable; the points helper grippers may hold
+    (``hold_m`` of every step) are white spheres at ``plan/held``.
     """
     viewer.register_layer("plan")
     lift = np.array([0.0, 0.0, lift_m])
-    fixed: list[np.ndarray] = []
+    held: list[np.ndarray] = []
+    radius = palette.arrow_radius_m
     for step in plan.steps:
-        start = np.asarray(step.pick.position_m, dtype=float) + lift
-        end = np.asarray(step.place.position_m, dtype=float) + lift
-        color = palette.action_color(step.kind)
-        mesh = meshes.arrow(start, end, palette.arrow_radius_m)
-        _mesh(viewer, f"plan/{step.kind}/{_safe(step.name)}", mesh, _phong(viewer, color))
-        for point in (step.fixed_before, step.fixed_after):
-            if point is not None:
-                fixed.append(np.asarray(point.position_m, dtype=float))
-    if fixed:
-        unique = np.unique(np.round(np.array(fixed), 6), axis=0)
+        path = [step.pick.position_m, *step.via_m, step.place.position_m]
+        path_m = np.asarray(path, dtype=float).reshape(-1, 3) + lift
+        parts = [meshes.arrow(path_m[-2], path_m[-1], radius)]
+        if len(path_m) > 2:
+            parts.insert(0, meshes.tube(path_m[:-1], radius))
+        material = _phong(viewer, palette.step_color(step.phase))
+        _mesh(viewer, f"plan/{step.phase}/{_safe(step.name)}", meshes.concatenate(parts), material)
+        held.extend(np.asarray(p, dtype=float) for p in step.hold_m)
+    if held:
+        unique = np.unique(np.round(np.array(held), 6), axis=0)
         material = _phong(viewer, palette.fixed_point, emissive=0x444444)
         _mesh(
             viewer,
-            "plan/fixed",
+            "plan/held",
             meshes.spheres(unique + lift, palette.fixed_point_radius_m),
             material,
         )

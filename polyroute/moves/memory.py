@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from polyroute.moves import TIER_END_INSTEAD, TIER_OTHER_DIRECTION, SymbolicMove
+from polyroute.moves.symbolic import TIER_END_INSTEAD, TIER_OTHER_DIRECTION, SymbolicMove
 
 #: Place variants tried, at most, before a move is taken again as first chosen.
 MAX_VARIANTS = 64

@@ -1,0 +1,51 @@
+"""The move to do next: the best realisable move of an edit plan not tried before.
+
+One path for every caller: the study's ``modified`` and ``plain`` policies and
+:func:`polyroute.manipulation_plan` rank the plan's moves (:func:`.candidate_moves`), let the
+loop's memory (:class:`.MoveMemory`) leave out what was tried or undone, and realise the chosen
+one on the cable (:func:`.realise`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from polyroute.encoding import Configuration
+from polyroute.graph import SpatialGraph
+from polyroute.moves.geometry import Move, realise
+from polyroute.moves.memory import MoveMemory
+from polyroute.moves.symbolic import candidate_moves
+from polyroute.routing import EditPlan
+
+
+@dataclass(frozen=True, eq=False)
+class Choice:
+    """A realised move and why it is not the first-ranked one (empty when it is)."""
+
+    move: Move
+    why: str
+
+
+def choose_move(
+    plan: EditPlan,
+    graph: SpatialGraph,
+    *,
+    current: Configuration,
+    goal: Configuration | None,
+    memory: MoveMemory,
+    cable_height_m: float = 0.003,
+) -> Choice | None:
+    """The best move of ``plan`` that ``memory`` allows on ``current``, realised; remembered.
+
+    ``None`` when no move lowers the distance (``plan.cost`` is 0, or no block can be re-laid).
+    """
+    moves = candidate_moves(plan, graph)
+    if not moves:
+        return None
+    configuration = tuple(current.vertices)
+    chosen, variant, why = memory.choose(configuration, moves)
+    memory.remember(configuration, chosen, variant)
+    move = realise(
+        chosen, graph, current=current, goal=goal, variant=variant, cable_height_m=cable_height_m
+    )
+    return Choice(move, why)

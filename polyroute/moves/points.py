@@ -1,0 +1,254 @@
+"""Points of a move on the cable and in the work cell: grasp candidates and place points.
+
+- :class:`CablePoint`: a point on the current cable (position, arc length, tangent, cell).
+- :class:`PlacePoint`: where a grasped point is put down.
+- :class:`GoalPlaces`: place points on the goal cable (its orientation as planned) or, without
+  goal points, cell points at cable height.
+- :class:`Graspable`: samples of the current cable a gripper coming from above can reach, with
+  room for open fingers (clearance to the fixtures, computed lazily by a numba kernel).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from polyroute.encoding import Configuration, unit_tangents
+from polyroute.errors import ManipulationError
+from polyroute.graph import SpatialGraph
+from polyroute.lazy import lazy_module
+
+#: Clearance to the fixtures a pick point should have so that open fingers fit around it [m].
+GRIPPER_ROOM_M = 0.02
+
+
+@dataclass(frozen=True, eq=False)
+class CablePoint:
+    """A point on the current cable.
+
+    Attributes:
+        position_m: (3,) world position [m].
+        arc_length_m: arc length from the cable's first sample [m].
+        tangent: (3,) unit tangent of the cable there.
+        sample: index into :attr:`Configuration.samples_m`.
+        vertex: cell the point lies in.
+    """
+
+    position_m: np.ndarray
+    arc_length_m: float
+    tangent: np.ndarray
+    sample: int
+    vertex: int
+
+
+@dataclass(frozen=True, eq=False)
+class PlacePoint:
+    """Where a picked part of the cable is put down.
+
+    Attributes:
+        position_m: (3,) world position [m].
+        tangent: (3,) unit direction to lay the cable along, or ``None`` (keep the pick's).
+        vertex: cell the point lies in (``-1`` beside the board).
+        source: ``"goal cable"``, ``"cell"``, ``"portal"`` or ``"outside"``.
+    """
+
+    position_m: np.ndarray
+    tangent: np.ndarray | None
+    vertex: int
+    source: str
+
+
+class GoalPlaces:
+    """Place points on the goal cable, in the goal orientation a move lays it in.
+
+    ``spans``, ``samples`` and ``tangent`` are the goal's, reversed when ``goal_reversed``; without
+    goal points (``goal`` is ``None``) ``spans`` is empty and a move places at cell points.
+    """
+
+    def __init__(
+        self, graph: SpatialGraph, goal: Configuration | None, goal_reversed: bool
+    ) -> None:
+        self.spans: list[tuple[int, int]] = []
+        self.samples = np.empty((0, 3))
+        if goal is None:
+            return
+        # a closed loop keeps its goal: its orientation and the clearances found on it are
+        # kept with it (per graph), so later plans to the same goal reuse them
+        cache = goal.derived
+        key = ("goal view", id(graph), goal_reversed)
+        if key not in cache or cache[key][0] is not graph:
+            if goal_reversed:
+                n = len(goal.samples_m)
+                spans = [(n - b, n - a) for a, b in reversed(goal.spans)]
+                samples = np.ascontiguousarray(goal.samples_m[::-1])
+            else:
+                spans, samples = list(goal.spans), goal.samples_m
+            vertices = goal.sample_vertices[::-1] if goal_reversed else goal.sample_vertices
+            room = _RoomySearch(graph, samples, vertices, None)
+            cache[key] = (graph, spans, samples, room, unit_tangents(samples))
+        _, self.spans, self.samples, self._room, self._tangents = cache[key]
+
+    def tangent(self, sample: int) -> np.ndarray:
+        """(3,) unit tangent of the goal cable at ``sample``."""
+        return self._tangents[sample]
+
+    def roomy(self, a: int, b: int, *, target: int | None = None) -> int:
+        """The goal sample of ``[a, b)`` nearest ``target`` with room for the gripper.
+
+        ``target`` defaults to the middle; without room anywhere, the sample with the most.
+        """
+        middle = (a + b - 1) // 2 if target is None else target
+        return self._room.nearest(a, b, middle, GRIPPER_ROOM_M)[0]
+
+
+def cable_point(config: Configuration, sample: int) -> CablePoint:
+    """The cable's point at ``sample`` (clamped to the cable)."""
+    sample = int(min(max(sample, 0), len(config.samples_m) - 1))
+    return CablePoint(
+        config.samples_m[sample],
+        float(config.arc_length_m[sample]),
+        config.tangent_at(sample),
+        sample,
+        int(config.sample_vertices[sample]),
+    )
+
+
+def _piece_planes(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Half-spaces of the fixture pieces (padded), their counts and the pieces' top heights."""
+    if "piece planes and tops" not in graph.derived:
+        planes, counts = graph.piece_planes
+        tops = np.array([p.vertices_m[:, 2].max() for _, p in graph.fixture_pieces], dtype=float)
+        graph.derived["piece planes and tops"] = (planes, counts, tops)
+    return graph.derived["piece planes and tops"]  # type: ignore[return-value]
+
+
+#: Pieces whose top is more than this below a point do not count for its clearance [m].
+_TOP_BELOW_M = 1e-4
+
+
+def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray:
+    """Lower bound of each point's distance to the fixtures a gripper could touch there [m].
+
+    Pieces whose top lies below the point (the platform or deck a cable rests on) are not
+    counted: fingers closing around a cable lying on them do not reach down into them. ``inf``
+    where no piece counts.
+    """
+    planes, counts, tops = _piece_planes(graph)
+    points = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 3))
+    out = np.empty(len(points))
+    _kernels().clearance(points, planes, counts, tops, _TOP_BELOW_M, out)
+    return out
+
+
+class _RoomySearch:
+    """Finds samples of one cable with room for the gripper, computing clearances lazily.
+
+    Sample ``k`` is eligible when ``vertex_ok[vertices[k] + 1]`` (every sample without a mask).
+    """
+
+    def __init__(
+        self,
+        graph: SpatialGraph,
+        samples_m: np.ndarray,
+        vertices: np.ndarray,
+        vertex_ok: np.ndarray | None,
+    ) -> None:
+        samples_m = np.ascontiguousarray(samples_m, dtype=float)
+        if vertex_ok is None:
+            vertex_ok = np.ones(len(graph.cells) + 1, dtype=bool)
+        #: clearance of each sample, NaN until computed
+        self.known = np.full(len(samples_m), np.nan)
+        self._kernel = _kernels().nearest_roomy
+        self._head = (
+            samples_m,
+            np.ascontiguousarray(vertices, dtype=np.int64),
+            vertex_ok,
+            self.known,
+        )
+        self._tail = (*_piece_planes(graph), _TOP_BELOW_M)
+
+    def nearest(self, lo: int, hi: int, target: int, enough_m: float) -> tuple[int, bool]:
+        """See :func:`polyroute.halfspace_kernels.nearest_roomy`."""
+        return self._kernel(*self._head, lo, hi, target, enough_m, *self._tail)
+
+
+#: :mod:`polyroute.halfspace_kernels`, imported (with numba) on the first call.
+_kernels: Callable[[], Any] = lazy_module("polyroute.halfspace_kernels")
+
+
+class Graspable:
+    """Samples of the current cable that a gripper coming from above can reach."""
+
+    def __init__(self, config: Configuration, graph: SpatialGraph) -> None:
+        self.config, self.graph = config, graph
+        self.vertex_ok = graph.graspable_mask
+        self.room = _RoomySearch(graph, config.samples_m, config.sample_vertices, self.vertex_ok)
+        self._samples: np.ndarray | None = None
+
+    @property
+    def samples(self) -> np.ndarray:
+        """Indices of the graspable samples, increasing."""
+        if self._samples is None:
+            mask = self.vertex_ok[self.config.sample_vertices + 1]
+            self._samples = np.flatnonzero(mask)
+            if not len(self._samples):
+                raise ManipulationError(
+                    "no sample of the cable lies in a cell reachable from above"
+                )
+        return self._samples
+
+    def best_near(self, a: int, b: int, target: int, *, enough_m: float) -> int:
+        """The graspable sample of ``[a, b)`` nearest ``target`` with room for the gripper."""
+        k, _ = self.room.nearest(a, b, target, enough_m)
+        return k if k >= 0 else self.nearest(target)
+
+    def best_in_span(self, span: tuple[int, int], *, enough_m: float) -> int:
+        """The graspable sample of ``span`` nearest its middle with room for the gripper.
+
+        Room means at least ``enough_m`` clearance to the fixtures. Where the whole span is too
+        tight (a small cell hugging a post), the search widens to the cable on either side,
+        up to one span length each way, then takes the sample with the most clearance.
+        """
+        a, b = span
+        middle = (a + b - 1) // 2
+        for widen in (0, max(b - a, 1)):
+            k, roomy = self.room.nearest(a - widen, b + widen, middle, enough_m)
+            if roomy:
+                return k
+        return k if k >= 0 else self.nearest(middle)
+
+    def nearest(self, sample: int) -> int:
+        """The graspable sample nearest ``sample`` (the earlier one on a tie)."""
+        vertices = self.config.sample_vertices
+        if 0 <= sample < len(vertices) and self.vertex_ok[vertices[sample] + 1]:
+            return sample
+        k = int(np.searchsorted(self.samples, sample))
+        options = self.samples[max(k - 1, 0) : k + 1]
+        return int(options[np.argmin(np.abs(options - sample))])
+
+
+#: How far along the cable from an end a grasp of that end may lie (room for the fingers) [m].
+END_REACH_M = 0.03
+
+
+def end_grasp(
+    config: Configuration, graph: SpatialGraph, end: str, *, reach_m: float = END_REACH_M
+) -> tuple[CablePoint, float]:
+    """Where to grasp the cable's ``end`` (``head`` or ``tail``), and its arc length from it.
+
+    The graspable sample nearest the end within ``reach_m`` of arc length that has room for
+    open fingers (:data:`GRIPPER_ROOM_M`), else the one there with the most room; the nearest
+    graspable sample when none lies that close (the end is under a deck).
+    """
+    grasp = Graspable(config, graph)
+    arc, n = config.arc_length_m, len(config.samples_m)
+    if end == "head":
+        lo, hi, target = 0, int(np.searchsorted(arc, arc[0] + reach_m, side="right")), 0
+    else:
+        lo, hi, target = int(np.searchsorted(arc, arc[-1] - reach_m, side="left")), n, n - 1
+    k = grasp.best_near(lo, hi, target, enough_m=GRIPPER_ROOM_M)
+    return cable_point(config, k), abs(float(arc[k] - arc[target]))
+
