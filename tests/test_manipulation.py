@@ -102,7 +102,7 @@ def test_simulated_plans_reach_the_goal_move_by_move(loaded_scenes, kinematic, n
         if plan.reached_goal:
             assert plan.stopped == "goal reached"
         # each move starts where the simulated cable was after the previous one
-        for index, move in enumerate(plan.moves):
+        for index in range(len(plan.moves)):
             steps = [s for s in plan.steps if s.move_index == index]
             assert steps and all(s.executed is not None for s in steps)
             after = steps[-1].executed

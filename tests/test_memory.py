@@ -9,9 +9,9 @@ import numpy as np
 from polyroute.cables import cable_through_walk, random_cable_walk
 from polyroute.encoding import encode
 from polyroute.moves import SymbolicMove, SymbolicStep
+from polyroute.moves.memory import MoveMemory
 from polyroute.sim.base import SimResult
 from polyroute.studies.loop import _Context, closed_loop
-from polyroute.moves.memory import MoveMemory
 from polyroute.studies.options import StudyOptions, TrialSpec
 from polyroute.studies.records import Iteration, TrialRecord
 
