@@ -8,7 +8,6 @@ it left. ``python examples/route_bundled_cables.py``.
 from __future__ import annotations
 
 import polyroute
-from polyroute.sim import make_simulator
 
 
 def main() -> None:
@@ -20,7 +19,7 @@ def main() -> None:
     current = polyroute.encode(polyroute.read_cable(folder / "current.csv"), graph)
     goal = polyroute.encode(polyroute.read_cable(folder / "goal.csv"), graph)
     plan = polyroute.plan_route(current, goal, graph=graph)
-    simulator = make_simulator(scene, graph.fixture_pieces, engine="kinematic")
+    simulator = polyroute.make_simulator(scene, graph.fixture_pieces, engine="kinematic")
     steps = polyroute.manipulation_plan(
         plan, graph, current_points=current, goal_points=goal, simulator=simulator
     )

@@ -1,9 +1,10 @@
 """polyroute: plan how a robot arm re-routes a cable through a 3-D work cell.
 
 The pipeline (see ``docs/``): :func:`load_scene` -> :func:`decompose` -> :func:`build_graph` ->
-:func:`encode` -> :func:`plan_route` -> :func:`manipulation_plan` -> ``polyroute.robot`` ->
-``polyroute.viz``. ``import polyroute`` stays light: the heavy backends (coacd, fcl, pinocchio,
-meshcat, mujoco) load only inside the stage that needs them.
+:func:`encode` -> :func:`plan_route` -> :func:`manipulation_plan` (moves, executed on a cable
+simulator from :func:`make_simulator`) -> ``polyroute.robot`` -> ``polyroute.viz``.
+``import polyroute`` stays light: the heavy backends (coacd, fcl, pinocchio, meshcat, mujoco)
+load only inside the stage that needs them.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ _EXPORTS = {
     "manipulation_plan": "polyroute.manipulation",
     "next_action": "polyroute.manipulation",
     "ManipulationPlan": "polyroute.manipulation",
+    "make_simulator": "polyroute.sim",
 }
 
 __all__ = ["PolyrouteError", "__version__", *sorted(_EXPORTS)]

@@ -12,6 +12,7 @@ from polyroute.encoding import encode
 from polyroute.errors import PolyrouteError
 from polyroute.locate import locator_for
 from polyroute.moves import blocks, candidate_moves, realise, relay
+from polyroute.moves.points import END_REACH_M, GRIPPER_ROOM_M, fixture_clearance_m
 from polyroute.moves.symbolic import TIER_PLAN
 from polyroute.routing import edit_distance, plan_route
 from polyroute.scene import available_scenes
@@ -185,8 +186,45 @@ def test_points_of_the_steps(loaded_scenes, name, with_goal_points):
                         assert step.pick_end is None
                 first = realised.steps[0]
                 if move.kind != "stretch" and first.pick_end is not None:
-                    tip = 0 if move.end == "head" else -1
-                    assert np.allclose(first.pick.position_m, current.samples_m[tip])
+                    assert_end_grasp(g, current, first.pick.sample, move.end)
+
+
+def assert_end_grasp(g, cable, sample, end):
+    """``sample`` is the reachable sample nearest ``end`` within reach with room, if any."""
+    arc = cable.arc_length_m
+    tip = 0 if end == "head" else len(arc) - 1
+    near = np.flatnonzero(np.abs(arc - arc[tip]) <= END_REACH_M)
+    near = near[g.graspable_mask[cable.sample_vertices[near] + 1]]
+    assert sample in near
+    roomy = near[fixture_clearance_m(g, cable.samples_m[near]) >= GRIPPER_ROOM_M]
+    if len(roomy):
+        assert sample == roomy[np.argmin(np.abs(roomy - tip))]
+
+
+def test_a_free_end_step_that_leaves_only_the_staging_cell_is_realised(loaded_scenes):
+    # two_level: the head range runs through a tunnel and back into the staging cell, so the
+    # freed cable is slack-reduced to the staging cell alone (a one-element configuration)
+    g = loaded_scenes["two_level"].graph
+    current, goal = (12, 9, 11, 5), (0, 5, 33, 10, 5, 0)
+    assert g.is_walk(current) and g.is_walk(goal)
+    plan = plan_route(current, goal, graph=g)
+    moves = [
+        m
+        for m in candidate_moves(plan, g)
+        if any(s.phase == "free_end" and len(s.result) == 1 for s in m.steps)
+    ]
+    assert moves
+    points = encode(cable_through_walk(g, list(current)), g)
+    assert points.vertices == current
+    for move in moves:
+        realised = realise(move, g, current=points, goal=None)
+        staged = realised.steps[0]
+        assert staged.phase == "free_end" and staged.result == move.steps[0].result
+        assert locate_one(g, staged.place.position_m) == move.steps[0].staging
+
+
+def locate_one(g, point):
+    return int(locator_for(g).locate(np.asarray(point)[None])[0])
 
 
 def test_an_end_move_in_a_tunnel_places_the_tip_under_the_deck(loaded_scenes):

@@ -251,4 +251,3 @@ def end_grasp(
         lo, hi, target = int(np.searchsorted(arc, arc[-1] - reach_m, side="left")), n, n - 1
     k = grasp.best_near(lo, hi, target, enough_m=GRIPPER_ROOM_M)
     return cable_point(config, k), abs(float(arc[k] - arc[target]))
-
