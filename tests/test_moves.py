@@ -13,7 +13,7 @@ from polyroute.errors import PolyrouteError
 from polyroute.locate import locator_for
 from polyroute.moves import blocks, candidate_moves, realise, relay
 from polyroute.moves.points import END_REACH_M, GRIPPER_ROOM_M, fixture_clearance_m
-from polyroute.moves.symbolic import TIER_PLAN
+from polyroute.moves.symbolic import TIER_PLAN, _staging_path
 from polyroute.routing import edit_distance, plan_route
 from polyroute.scene import available_scenes
 from polyroute.sequences import reduce_slack
@@ -130,6 +130,40 @@ def test_replaying_the_predictions_reaches_the_goal_within_the_plan_cost(loaded_
         current = move.result
     assert steps <= budget
     assert edit_distance(current, goal, graph=g) == 0
+
+
+@pytest.mark.parametrize("name", SCENES)
+@SETTINGS
+@given(data=st.data())
+def test_freeing_an_end_is_one_step_that_stops_at_the_tunnel(loaded_scenes, name, data):
+    # a move frees an end from a tunnel in one step: no step repeats the one before (the same
+    # predicted configuration twice), and the freed end is laid by the tunnel entrance: the
+    # cable from the tunnel element to the other end is left as it was
+    g = loaded_scenes[name].graph
+    current, goal = walk(g, data), walk(g, data)
+    for move in candidate_moves(plan_route(current, goal, graph=g), g):
+        results = [move.current, *(s.result for s in move.steps)]
+        assert all(a != b for a, b in zip(results, results[1:], strict=False))
+        phases = [s.phase for s in move.steps]
+        assert phases.count("free_end") <= 1 and phases.count("thread") <= 1
+        for step in move.steps:
+            if step.phase != "free_end":
+                continue
+            assert phases.index("free_end") == 0 and phases[1] == "thread"
+            i = step.through
+            assert g.is_tunnel(move.current[i])
+            kept = move.current[i:] if move.end == "head" else move.current[: i + 1]
+            freed = move.current[:i] if move.end == "head" else move.current[i + 1 :]
+            assert freed, "the tunnel element is not at the end itself"
+            # the end is laid in a cell reachable from above, the cable runs from there to the
+            # tunnel along a walk, and the rest is kept
+            tunnel = move.current[i]
+            before = move.current[i - 1] if move.end == "head" else move.current[i + 1]
+            path = _staging_path(g, before, tunnel)
+            assert path[0] == step.staging and path[-1] == tunnel and g.is_walk(tuple(path))
+            assert g.graspable_mask[path[0] + 1] or path == [before, tunnel]
+            laid = (*path[:-1], *kept) if move.end == "head" else (*kept, *path[-2::-1])
+            assert step.result == reduce_slack(laid)
 
 
 def test_unit_costs_rank_by_the_unit_distance(loaded_scenes):
