@@ -31,16 +31,20 @@ from typing import Any, Literal
 
 import numpy as np
 
+from polyroute.decomposition import polytopes, tunnels
 from polyroute.decomposition.base import ConvexCell
 from polyroute.decomposition.coacd import cells as _cells
+from polyroute.decomposition.coacd import finish as _finish
 from polyroute.decomposition.coacd import pieces as _pieces
+from polyroute.decomposition.coacd import refine as _refine
+from polyroute.decomposition.coacd import slivers as _slivers
 from polyroute.decomposition.pieces import run_coacd
 from polyroute.errors import DecompositionError
 from polyroute.progress import ProgressCallback, no_progress
 from polyroute.scene import WorkCell
 from polyroute.tolerances import TOL
 
-VERSION = "1"
+VERSION = "2"
 
 
 @dataclass(frozen=True)
@@ -69,9 +73,15 @@ class CoacdOptions:
             [m^3].
         auto_tunnels: a cell with any fixture above it is a tunnel, not only cells under
             fixtures flagged ``tunnel = true``.
-        split_tunnel_boundaries: cut cells partly under a tunnel fixture along its vertical
-            faces, so that each cell is wholly under it or wholly not.
+        split_tunnel_boundaries: cut cells partly under a fixture at the boundary of the space
+            straight under it, so that each cell is wholly under it or wholly not
+            (:mod:`polyroute.decomposition.tunnels`); off, a mixed cell takes the flag of most
+            of its volume.
+        tunnel_tol_m3: a cell's free volume under a fixture (or beside it) up to this much
+            counts as none [m^3].
         merge_cells: merge neighbouring cells whose union is convex.
+        min_cell_width_m: cells thinner than this (least extent along a face normal) are
+            merged into a neighbour, or cut away and reported as ``dropped_thin_gaps_m3`` [m].
     """
 
     threshold: float = 0.2
@@ -90,7 +100,9 @@ class CoacdOptions:
     min_piece_volume_m3: float = 1e-12
     auto_tunnels: bool = True
     split_tunnel_boundaries: bool = True
+    tunnel_tol_m3: float = TOL.fixture_overlap_m3
     merge_cells: bool = True
+    min_cell_width_m: float = 1e-3
 
     def __post_init__(self) -> None:
         if not 0.0 < self.threshold <= 1.0:
@@ -112,7 +124,14 @@ class CoacdOptions:
         ):
             if getattr(self, name) < 1:
                 raise DecompositionError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-        for name in ("hull_offset_m", "overlap_tol_m3", "merge_tol_m3", "min_piece_volume_m3"):
+        for name in (
+            "hull_offset_m",
+            "overlap_tol_m3",
+            "merge_tol_m3",
+            "min_piece_volume_m3",
+            "tunnel_tol_m3",
+            "min_cell_width_m",
+        ):
             if not getattr(self, name) >= 0.0:
                 raise DecompositionError(f"{name} must be >= 0, got {getattr(self, name)!r}")
 
@@ -136,13 +155,98 @@ def decompose_coacd(
         ``(cells, report)``: cells in the board frame, in a stable order, and a JSON-able report.
 
     Raises:
-        DecompositionError: no free space is left, CoACD or a boolean failed, or refinement did
-            not converge within ``max_refine_rounds``.
+        DecompositionError: no free space is left, CoACD or a boolean failed, refinement did
+            not converge within ``max_refine_rounds``, or a cell overlaps a fixture (or the
+            cells' volumes miss the free volume) beyond the tolerances after repair.
     """
-    from polyroute.decomposition import free_space_mesh
-
     start = time.perf_counter()
     m3 = _manifold3d()
+    free = _free_solid(m3, scene)
+    free_volume = free.volume()
+    progress("coacd: decomposing free space", 0.0)
+    hulls = _coacd_hulls(scene, options)
+    coacd_time = time.perf_counter() - start
+    progress("coacd: decomposing free space", 1.0)
+    hull_report = _refine.hull_report(m3, free, hulls, options.overlap_tol_m3)
+    initial, bases, initial_report = _pieces.initial_pieces(
+        m3, free, hulls, offset_m=options.hull_offset_m, min_volume_m3=options.min_piece_volume_m3
+    )
+    space = _pieces.Space(m3, bases, scene.work_bounds_board)
+    refined, refine_report = _refine.refine(space, initial, options, free_volume, progress)
+    shadows = tunnels.overhangs(
+        fixture_pieces,
+        floor_z_m=float(scene.work_bounds_board[0, 2]),
+        auto_tunnels=options.auto_tunnels,
+    )
+    records, flat_m3 = _finish.records(refined)
+    records, tunnel_report = _finish.flag_tunnels(
+        records, shadows, tol_m3=options.tunnel_tol_m3, cut=options.split_tunnel_boundaries
+    )
+    merges = 0
+    if options.merge_cells:
+        records, merges = _cells.merge_cells(records, tol_m3=options.merge_tol_m3)
+    records, sliver_report = _slivers.absorb_slivers(
+        records, min_width_m=options.min_cell_width_m, tol_m3=options.overlap_tol_m3
+    )
+    progress("coacd: checking", 0.0)
+    built = [ConvexCell.from_points(points, is_tunnel=tunnel) for points, _, tunnel in records]
+    slack = [cell.volume_m3 - volume for cell, (_, volume, _) in zip(built, records, strict=True)]
+
+    def repair(cell: ConvexCell) -> list[ConvexCell]:
+        return _repair(space, cell, shadows, options, free_volume)
+
+    fixtures = [(f.name, f.mesh_board) for f in scene.fixtures]
+    built, overlaps, repaired = _finish.enforce_overlap(
+        m3, free, built, tol_m3=options.overlap_tol_m3, repair=repair, fixtures=fixtures
+    )
+    order = sorted(range(len(built)), key=lambda k: _cell_order(built[k]))
+    cells = [_relabel(built[k], n) for n, k in enumerate(order)]
+    volume_sum = float(sum(c.volume_m3 for c in cells))
+    dropped = float(refine_report.pop("dropped_volume_m3")) + flat_m3
+    thin_gaps = float(sliver_report.pop("dropped_thin_gaps_m3"))
+    tol_parts = {
+        "dropped_volume_m3": dropped,
+        "dropped_thin_gaps_m3": thin_gaps,
+        "initial_overlap_m3": float(initial_report["initial_overlap_m3"]),  # type: ignore[arg-type]
+        "cells_times_overlap_tol_m3": len(cells) * options.overlap_tol_m3,
+        "sliver_slack_m3": float(sliver_report["sliver_slack_m3"]),
+    }
+    volume_tol = float(sum(tol_parts.values()))
+    _finish.check_volume(volume_sum - free_volume, volume_tol, tol_parts)
+    widths = [polytopes.width_m(c.vertices_m, c.equations) for c in cells]
+    report: dict[str, object] = {
+        "coacd_threshold": options.threshold,
+        "coacd_hulls": len(hulls),
+        "coacd_time_s": coacd_time,
+        **hull_report,
+        **initial_report,
+        **refine_report,
+        **tunnel_report,
+        "cells_merged": merges,
+        **sliver_report,
+        "cells_repaired": repaired,
+        "cells": len(cells),
+        "tunnel_cells": sum(c.is_tunnel for c in cells),
+        "dropped_volume_m3": dropped,
+        "dropped_thin_gaps_m3": thin_gaps,
+        "free_volume_m3": free_volume,
+        "cell_volume_sum_m3": volume_sum,
+        "volume_error_m3": volume_sum - free_volume,
+        "volume_tol_m3": volume_tol,
+        "max_cell_slack_m3": float(max(slack, default=0.0)),
+        "max_fixture_overlap_m3": float(overlaps.max(initial=0.0)),
+        "overlap_tol_m3": options.overlap_tol_m3,
+        "min_cell_width_m": float(min(widths, default=0.0)),
+        "time_s": time.perf_counter() - start,
+    }
+    progress("coacd: checking", 1.0)
+    return cells, report
+
+
+def _free_solid(m3: Any, scene: WorkCell) -> Any:
+    """The free space of ``scene`` as a manifold (board frame)."""
+    from polyroute.decomposition import free_space_mesh
+
     free_mesh = free_space_mesh(scene)
     free = m3.Manifold(
         m3.Mesh(
@@ -150,17 +254,22 @@ def decompose_coacd(
             tri_verts=np.ascontiguousarray(free_mesh.faces, dtype=np.uint32),
         )
     )
-    free_volume = free.volume()
-    if free.status() != m3.Error.NoError or free_volume <= 0:
+    if free.status() != m3.Error.NoError or free.volume() <= 0:
         raise DecompositionError(
-            f"the free space is not a valid solid ({free.status()}, {free_volume:.3e} m^3); "
+            f"the free space is not a valid solid ({free.status()}, {free.volume():.3e} m^3); "
             f"fixtures must leave some of the work volume free"
         )
-    progress("coacd: decomposing free space", 0.0)
+    return free
+
+
+def _coacd_hulls(scene: WorkCell, options: CoacdOptions) -> list[np.ndarray]:
+    """CoACD's hulls of the free space, in a stable order."""
+    from polyroute.decomposition import free_space_mesh
+
     hulls = [
         np.asarray(vertices, dtype=np.float64)
         for vertices, _ in run_coacd(
-            free_mesh,
+            free_space_mesh(scene),
             threshold=options.threshold,
             seed=options.seed,
             max_convex_hull=options.max_convex_hull,
@@ -171,154 +280,24 @@ def decompose_coacd(
             merge=options.coacd_merge,
         )
     ]
-    hulls = sorted((h for h in hulls if len(h) >= 4), key=lambda h: _points_key(h))
-    coacd_time = time.perf_counter() - start
-    progress("coacd: decomposing free space", 1.0)
-    hull_report = _hull_report(m3, free, hulls, options.overlap_tol_m3)
-    initial, bases, initial_report = _pieces.initial_pieces(
-        m3, free, hulls, offset_m=options.hull_offset_m, min_volume_m3=options.min_piece_volume_m3
-    )
-    space = _pieces.Space(m3, bases, scene.work_bounds_board)
-    refined, refine_report = _refine(space, initial, options, free_volume, progress)
-    tunnel_pieces = [p for _, p in fixture_pieces if p.is_tunnel or options.auto_tunnels]
-    tunnel_report: dict[str, int] = {"tunnel_boundary_cuts": 0, "tunnel_mixed_cells": 0}
-    if options.split_tunnel_boundaries:
-        refined, tunnel_report = _cells.split_tunnel_boundaries(
-            space, refined, tunnel_pieces, min_volume_m3=options.min_piece_volume_m3
-        )
-    records = []
-    degenerate_m3 = 0.0
-    for _, solid in refined:
-        vertices = _pieces.corners(solid)
-        if _pieces.hull_planes(vertices) is None:  # a flat remnant: no cell, volume reported
-            degenerate_m3 += max(solid.volume(), 0.0)
-            continue
-        records.append((vertices, solid.volume(), _cells.is_tunnel(vertices, tunnel_pieces)))
-    merges = 0
-    if options.merge_cells:
-        records, merges = _cells.merge_cells(records, tol_m3=options.merge_tol_m3)
-    built = [
-        (ConvexCell.from_points(points, is_tunnel=tunnel), volume)
-        for points, volume, tunnel in records
-    ]
-    built.sort(key=lambda pair: _cell_order(pair[0]))
-    cells = [_relabel(cell, k) for k, (cell, _) in enumerate(built)]
-    progress("coacd: checking", 0.0)
-    slack = [cell.volume_m3 - volume for cell, volume in built]
-    fixture_overlap = [
-        max(c.volume_m3 - (m3.Manifold.hull_points(c.vertices_m) ^ free).volume(), 0.0)
-        for c in cells
-    ]
-    volume_sum = float(sum(c.volume_m3 for c in cells))
-    dropped = float(refine_report.pop("dropped_volume_m3")) + degenerate_m3
-    report: dict[str, object] = {
-        "coacd_threshold": options.threshold,
-        "coacd_hulls": len(hulls),
-        "coacd_time_s": coacd_time,
-        **hull_report,
-        **initial_report,
-        **refine_report,
-        **tunnel_report,
-        "cells_merged": merges,
-        "cells": len(cells),
-        "tunnel_cells": sum(c.is_tunnel for c in cells),
-        "dropped_volume_m3": dropped,
-        "free_volume_m3": free_volume,
-        "cell_volume_sum_m3": volume_sum,
-        "volume_error_m3": volume_sum - free_volume,
-        "volume_tol_m3": _volume_tol(options, len(cells), dropped, initial_report),
-        "max_cell_slack_m3": float(max(slack, default=0.0)),
-        "max_fixture_overlap_m3": float(max(fixture_overlap, default=0.0)),
-        "overlap_tol_m3": options.overlap_tol_m3,
-        "time_s": time.perf_counter() - start,
-    }
-    progress("coacd: checking", 1.0)
-    return cells, report
+    return sorted((h for h in hulls if len(h) >= 4), key=lambda h: _points_key(h))
 
 
-def _volume_tol(
-    options: CoacdOptions, cells: int, dropped_m3: float, initial: dict[str, object]
-) -> float:
-    """Bound on ``|sum of cell volumes - free volume|`` [m^3].
-
-    Each cell's hull exceeds its piece by at most ``overlap_tol_m3``; pieces overlap by at most
-    ``initial_overlap_m3``; dropped slivers are missing.
-    """
-    overlap = float(initial["initial_overlap_m3"])  # type: ignore[arg-type]
-    return dropped_m3 + overlap + cells * options.overlap_tol_m3
-
-
-def _refine(
+def _repair(
     space: _pieces.Space,
-    pieces: list[_pieces.Piece],
+    cell: ConvexCell,
+    shadows: list[tunnels.Overhang],
     options: CoacdOptions,
     free_volume_m3: float,
-    progress: ProgressCallback,
-) -> tuple[list[tuple[_pieces.Piece, Any]], dict[str, object]]:
-    """Cut pieces along concave-face planes until each is convex within ``overlap_tol_m3``."""
-    accepted: list[tuple[_pieces.Piece, Any]] = []
-    pending = [(piece, space.solid(piece)) for piece in pieces]
-    rounds = cuts = fallback = slivers = 0
-    dropped = max_concavity = done = 0.0
-    refined: set[int] = set()
-    while pending:
-        if rounds >= options.max_refine_rounds:
-            raise DecompositionError(
-                f"refinement did not converge in {options.max_refine_rounds} rounds "
-                f"({len(pending)} pieces still not convex); raise max_refine_rounds or lower "
-                f"threshold (now {options.threshold})"
-            )
-        next_pending = []
-        for piece, solid in pending:
-            volume = solid.volume()
-            if volume < options.min_piece_volume_m3:
-                slivers += volume > _pieces.NOISE_VOLUME_M3
-                dropped, done = dropped + max(volume, 0.0), done + max(volume, 0.0)
-                continue
-            concavity, equations = _pieces.concavity(solid)
-            if concavity <= options.overlap_tol_m3:
-                accepted.append((piece, solid))
-                max_concavity, done = max(max_concavity, concavity), done + volume
-                continue
-            normal, offset, by_face = _pieces.best_cut(
-                solid,
-                equations,
-                max_planes=options.max_candidate_planes,
-                tol_m3=options.overlap_tol_m3,
-            )
-            cuts, fallback = cuts + 1, fallback + (not by_face)
-            refined.add(piece.source)
-            next_pending.extend((child, space.solid(child)) for child in piece.cut(normal, offset))
-        progress("coacd: refining", min(done / free_volume_m3, 1.0))
-        pending = next_pending
-        rounds += bool(pending)
-    report = {
-        "pieces_initial": len(pieces),
-        "pieces_refined": len(refined),
-        "refine_rounds": rounds,
-        "refine_cuts": cuts,
-        "refine_fallback_cuts": fallback,
-        "slivers_dropped": slivers,
-        "dropped_volume_m3": dropped,
-        "max_piece_concavity_m3": max_concavity,
-    }
-    return accepted, report
-
-
-def _hull_report(m3: Any, free: Any, hulls: list[np.ndarray], tol_m3: float) -> dict[str, object]:
-    """How far the raw CoACD hulls are from a partition: fixture overlap, mutual overlap, gaps."""
-    solids = [m3.Manifold.hull_points(h) for h in hulls]
-    outside = [s.volume() - (s ^ free).volume() for s in solids]
-    union = m3.Manifold.batch_boolean(solids, m3.OpType.Add) if solids else m3.Manifold()
-    covered = (union ^ free).volume()
-    return {
-        "hulls_overlapping_fixtures": int(sum(v > tol_m3 for v in outside)),
-        "max_hull_fixture_overlap_m3": float(max(outside, default=0.0)),
-        "hull_mutual_overlap_m3": float(
-            max(sum((s ^ free).volume() for s in solids) - covered, 0.0)
-        ),
-        "hull_uncovered_m3": float(max(free.volume() - covered, 0.0)),
-    }
+) -> list[ConvexCell]:
+    """A cell that overlaps a fixture, refined again: its half-spaces cut the free space."""
+    piece = _pieces.Piece(np.asarray(cell.equations, dtype=float), 0, -1)
+    refined, _ = _refine.refine(space, [piece], options, free_volume_m3, no_progress)
+    records, _ = _finish.records(refined)
+    records, _ = _finish.flag_tunnels(
+        records, shadows, tol_m3=options.tunnel_tol_m3, cut=options.split_tunnel_boundaries
+    )
+    return [ConvexCell.from_points(points, is_tunnel=tunnel) for points, _, tunnel in records]
 
 
 def _manifold3d() -> Any:
