@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
+from polyroute.decomposition import polytopes
 from polyroute.decomposition.base import ConvexCell, Decomposition, stack_halfspaces
 from polyroute.errors import GraphError
 from polyroute.portals import (
@@ -141,8 +142,8 @@ class SpatialGraph:
     def representative_point(self, vertex: int, *, height_m: float = 0.0) -> np.ndarray:
         """A world point to place a cable in ``vertex``.
 
-        The cell's centre at ``height_m`` above its floor (at most mid-height), or a point
-        beside the board for ``-1``.
+        A point of the cell's free part, ``height_m`` above the floor under it (at most half
+        the free height there), near the cell's centre; a point beside the board for ``-1``.
         """
         self.check_vertex(vertex)
         if vertex == OUTSIDE:
@@ -154,38 +155,65 @@ class SpatialGraph:
         return cache[key].copy()
 
     def _representative_point(self, vertex: int, height_m: float) -> np.ndarray:
-        """The cell's centre over its floor, or else its free point with the most room.
+        """A point of the cell's free part at ``height_m`` above the floor under it.
 
-        Cells of ``corners`` hold fixture wedges at their corners, and a cell with a sloped
-        floor has no floor at its centre's height: there the centre may not be free.
+        On a vertical line through the cell, the free part is the cell's extent on the line
+        minus the fixture pieces' extents; the point lies ``height_m`` (at most half the gap)
+        above the bottom of the lowest free gap. The line through the centroid is taken when
+        the point there has ``_ROOM_M`` to the fixtures; else, of lines through the cell's
+        footprint (seeded per cell), the one whose point has the most room up to ``_ROOM_M``,
+        then the nearest to the centroid. Any convex cell: sloped floors and ceilings,
+        fixture material inside (``corners``) or under it (a slab top).
         """
         cell = self.cells[vertex]
-        T_board_world = inverse(self.T_world_board)
-        board_pts = transform_points(T_board_world, cell.vertices_m)
-        centre = transform_points(T_board_world, cell.centroid_m[None])[0]
-        z_lo, z_hi = board_pts[:, 2].min(), board_pts[:, 2].max()
-        lift = min(height_m, (z_hi - z_lo) / 2) if height_m > 0 else 0.0
-        centre[2] = z_lo + lift
-        point = transform_points(self.T_world_board, centre[None])[0]
-        if (
-            self.fixture_distance_m(point[None])[0] >= _ROOM_M
-            and cell.contains(point[None], tol_m=1e-9)[0]
-        ):
-            return point
+        in_board = cell.transformed(inverse(self.T_world_board))
+        centre = in_board.centroid_m[:2]
+        first = self._column_points(in_board.equations, centre[None], height_m)
+        if np.isfinite(first[0, 2]):
+            world = transform_points(self.T_world_board, first)
+            if self.fixture_distance_m(world)[0] >= _ROOM_M:
+                return world[0]
+        lo, hi = in_board.bounds_m
         rng = np.random.default_rng(vertex + 1)  # deterministic per cell
-        lo, hi = board_pts.min(axis=0), board_pts.max(axis=0)
-        candidates_board = rng.uniform(lo, hi, size=(2048, 3))
-        candidates = transform_points(self.T_world_board, candidates_board)
-        inside = cell.signed_distance_bound(candidates) <= -1e-6
-        if not inside.any():
-            return point
-        candidates, candidates_board = candidates[inside], candidates_board[inside]
-        # the lowest free points of the cell first (a cable lies on its floor), then most room
-        floor = candidates_board[:, 2] - self._floor_below(candidates_board)
-        room = self.fixture_distance_m(candidates)
-        score = np.minimum(room, _ROOM_M) - 0.1 * np.abs(floor - lift)
-        best = candidates_board[int(np.argmax(score))].copy()
-        return transform_points(self.T_world_board, best[None])[0]
+        xy = np.vstack([centre, rng.uniform(lo[:2], hi[:2], size=(255, 2))])
+        points = self._column_points(in_board.equations, xy, height_m)
+        points = points[np.isfinite(points[:, 2])]
+        if not len(points):
+            return cell.centroid_m.copy()
+        world = transform_points(self.T_world_board, points)
+        room = np.minimum(self.fixture_distance_m(world), _ROOM_M)
+        offset = np.linalg.norm(points[:, :2] - centre, axis=1)
+        return world[int(np.lexsort((offset, -room))[0])]
+
+    def _column_points(self, equations: np.ndarray, xy: np.ndarray, height_m: float) -> np.ndarray:
+        """(M, 3) board points ``height_m`` above the lowest free gap on each line (z NaN: none).
+
+        ``equations`` are the cell's half-spaces in the board frame.
+        """
+        z_lo, z_hi = polytopes.vertical_extent(equations, xy)
+        planes, _ = self.piece_planes
+        if len(planes):
+            R, t = self.T_world_board[:3, :3], self.T_world_board[:3, 3]
+            board = np.concatenate([planes[:, :, :3] @ R, planes[:, :, :3] @ t[:, None]], axis=2)
+            board[:, :, 3] += planes[:, :, 3]
+            p_lo, p_hi = polytopes.vertical_extent(board, xy)
+        else:
+            p_lo = p_hi = np.zeros((0, len(xy)))
+        out = np.column_stack([xy, np.full(len(xy), np.nan)])
+        meets = (p_lo <= p_hi) & (p_hi > z_lo) & (p_lo < z_hi)  # (P, M) pieces on each line
+        for m in np.flatnonzero(z_hi - z_lo > 1e-7):
+            gap_lo, gap_hi = z_lo[m], z_hi[m]
+            on_line = np.flatnonzero(meets[:, m])
+            for a, b in sorted(zip(p_lo[on_line, m], p_hi[on_line, m], strict=True)):
+                if b <= gap_lo or a > b:
+                    continue
+                if a - gap_lo > 1e-7:
+                    gap_hi = min(gap_hi, a)
+                    break
+                gap_lo = max(gap_lo, b)
+            if gap_hi - gap_lo > 1e-7:
+                out[m, 2] = gap_lo + (min(height_m, (gap_hi - gap_lo) / 2) if height_m > 0 else 0)
+        return out
 
     @property
     def piece_planes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -210,23 +238,6 @@ class SpatialGraph:
             return np.full(len(points), np.inf)
         values = (planes[:, :, :3] @ points.T + planes[:, :, 3:]).max(axis=1)
         return values.min(axis=0)
-
-    def _floor_below(self, points_board: np.ndarray) -> np.ndarray:
-        """Height of the support below each board-frame point: the board or a fixture top [m]."""
-        floor = np.zeros(len(points_board))
-        T_board_world = inverse(self.T_world_board)
-        for _, piece in self.fixture_pieces:
-            top = transform_points(T_board_world, piece.vertices_m)
-            lo, hi = top.min(axis=0), top.max(axis=0)
-            over = (
-                (points_board[:, 0] >= lo[0])
-                & (points_board[:, 0] <= hi[0])
-                & (points_board[:, 1] >= lo[1])
-                & (points_board[:, 1] <= hi[1])
-                & (points_board[:, 2] >= hi[2])
-            )
-            floor[over] = np.maximum(floor[over], hi[2])
-        return floor
 
 
 def build_graph(

@@ -79,3 +79,30 @@ def crosses(points_m: np.ndarray, plane: np.ndarray, *, margin_m: float = ON_PLA
     """``plane`` has points of the polytope strictly on both of its sides."""
     values = np.asarray(points_m) @ plane[:3] + plane[3]
     return bool(values.min() < -margin_m and values.max() > margin_m)
+
+
+def vertical_extent(planes: np.ndarray, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where vertical lines meet polytopes: ``(z_lo, z_hi)`` of each line in each polytope.
+
+    Args:
+        planes: (P, H, 4) half-spaces of P polytopes (padded rows ``0 . x - 1 <= 0`` allowed),
+            or (H, 4) for one.
+        xy_m: (M, 2) positions of the lines [m].
+
+    Returns:
+        (P, M) arrays (or (M,) for one polytope); ``z_lo > z_hi`` where a line misses [m].
+    """
+    one = np.ndim(planes) == 2
+    planes = np.asarray(planes, dtype=float)[None] if one else np.asarray(planes, dtype=float)
+    xy = np.asarray(xy_m, dtype=float).reshape(-1, 2)
+    rest = -(planes[:, :, :2] @ xy.T + planes[:, :, 3:])  # (P, H, M): n_z z <= rest
+    n_z = planes[:, :, 2:3]
+    up, down = n_z > 1e-12, n_z < -1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = rest / n_z
+    z_hi = np.where(up, bound, np.inf).min(axis=1)
+    z_lo = np.where(down, bound, -np.inf).max(axis=1)
+    misses = np.where(~(up | down), rest < 0, False).any(axis=1)
+    z_lo = np.where(misses, np.inf, z_lo)
+    z_hi = np.where(misses, -np.inf, z_hi)
+    return (z_lo[0], z_hi[0]) if one else (z_lo, z_hi)
