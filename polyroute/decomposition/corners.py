@@ -33,6 +33,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon, box
 
+from polyroute.decomposition import tunnels
 from polyroute.decomposition.base import ConvexCell
 from polyroute.decomposition.faithful import SNAP_M, check_portals, faithful_cell, violations
 from polyroute.decomposition.layered import (
@@ -48,7 +49,7 @@ from polyroute.errors import DecompositionError
 from polyroute.progress import ProgressCallback, no_progress
 from polyroute.scene import WorkCell
 
-VERSION = "1"
+VERSION = "2"
 #: Refinement levels of an obstacle: shrunk to its skeleton, to its convex hull, or cut exactly.
 SKELETON, HULL, EXACT = 0, 1, 2
 
@@ -146,8 +147,13 @@ def decompose_corners(
         triangles, accept=lambda xy: faithful_cell(xy, obstacle_union, skeleton_xy)
     )
     check_portals(polygons, obstacle_union)
-    cells = [_prism(p, 0.0, height, False) for p in polygons]
+    shadows = tunnels.overhangs(pieces, floor_z_m=0.0, auto_tunnels=options.auto_tunnels)
+    material = [piece for _, piece in pieces]
+    cells, open_flags = tunnels.reflag(
+        [_prism(p, 0.0, height, False) for p in polygons], shadows, material=material
+    )
     exact_cells, dropped_m3 = _exact_cells(exact_area, footprints, height, options)
+    exact_cells, exact_flags = tunnels.reflag(exact_cells, shadows)
     cells.extend(exact_cells)
     cells.sort(key=_cell_order)
     cells = [_relabel(c, k) for k, c in enumerate(cells)]
@@ -157,6 +163,10 @@ def decompose_corners(
         "open_cells": len(polygons),
         "exact_cells": len(exact_cells),
         "tunnel_cells": sum(c.is_tunnel for c in cells),
+        "tunnel_mixed_cells": open_flags["tunnel_mixed_cells"] + exact_flags["tunnel_mixed_cells"],
+        "tunnel_flags_changed": (
+            open_flags["tunnel_flags_changed"] + exact_flags["tunnel_flags_changed"]
+        ),
         "obstacles": len(components),
         "obstacles_at_corners": len(coarse),
         "obstacles_exact": len(exact),

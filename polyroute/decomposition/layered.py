@@ -10,6 +10,9 @@
 4. Each convex polygon times each maximal free interval is one prism. Prisms stacked with
    nothing between them are one column by construction, so a cable that only rises keeps its
    configuration.
+5. Tunnel flags come from the one geometric rule of :mod:`polyroute.decomposition.tunnels`
+   (free space straight under fixture material); the prisms already end at every footprint, so
+   cells are not cut again, and a cell the rule finds mixed takes its majority's flag.
 
 The result is exact when every piece is a vertical prism (posts, boxes, clips, bridges). Other
 pieces (from CoACD on mesh fixtures) are replaced by the prism of their footprint over their
@@ -26,12 +29,13 @@ import numpy as np
 import shapely
 from shapely.geometry import MultiPoint, Polygon, box
 
+from polyroute.decomposition import tunnels
 from polyroute.decomposition.base import ConvexCell
 from polyroute.errors import DecompositionError
 from polyroute.progress import ProgressCallback, no_progress
 from polyroute.scene import WorkCell
 
-VERSION = "1"
+VERSION = "2"
 #: Footprint corners are snapped to this grid so that rounding noise makes no sliver faces [m].
 GRID_M = 1e-9
 
@@ -93,6 +97,8 @@ def decompose_layered(
                 is_tunnel = under_tunnel or (options.auto_tunnels and covered)
                 cells.append(_prism(convex, z_lo, z_hi, is_tunnel))
         progress("layered: convex partition", 0.4 + 0.6 * (index + 1) / len(regions))
+    shadows = tunnels.overhangs(pieces, floor_z_m=0.0, auto_tunnels=options.auto_tunnels)
+    cells, flag_report = tunnels.reflag(cells, shadows)
     cells.sort(key=_cell_order)
     cells = [_relabel(c, k) for k, c in enumerate(cells)]
     report = {
@@ -100,6 +106,8 @@ def decompose_layered(
         "polygons": polygons,
         "cells": len(cells),
         "tunnel_cells": sum(c.is_tunnel for c in cells),
+        "tunnel_mixed_cells": flag_report["tunnel_mixed_cells"],
+        "tunnel_flags_changed": flag_report["tunnel_flags_changed"],
         "prism_approximation_m3": prism_loss,
         "dropped_thin_gaps_m3": dropped_m3,
     }

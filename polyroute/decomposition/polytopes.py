@@ -106,3 +106,20 @@ def vertical_extent(planes: np.ndarray, xy_m: np.ndarray) -> tuple[np.ndarray, n
     z_lo = np.where(misses, np.inf, z_lo)
     z_hi = np.where(misses, -np.inf, z_hi)
     return (z_lo[0], z_hi[0]) if one else (z_lo, z_hi)
+
+
+def outside_parts(points_m: np.ndarray, planes: np.ndarray) -> list[np.ndarray]:
+    """Convex pieces (vertex arrays) of ``hull(points_m)`` outside the intersection of ``planes``.
+
+    A cut along each plane in turn: the piece beyond it is kept, the rest goes on.
+    """
+    parts: list[np.ndarray] = []
+    current: np.ndarray | None = np.asarray(points_m, dtype=float)
+    for plane in planes:
+        if current is None:
+            break
+        inner, outer = split(current, plane)
+        if outer is not None and volume_m3(outer) > 0.0:
+            parts.append(outer)
+        current = inner
+    return parts

@@ -105,7 +105,7 @@ class Verdict:
         is_tunnel: most of the cell's free space lies under an overhang (exact unless ``cut``).
         cut: ``None`` when the cell is wholly under overhangs or wholly not; else the plane
             ``n . x + d = 0`` of an overhang's boundary that divides it.
-        under_m3: free volume of the cell under the overhang that decided [m^3].
+        under_m3: free volume of the cell under fixture material [m^3].
         free_m3: free volume of the cell [m^3].
     """
 
@@ -133,7 +133,7 @@ def tunnel_verdict(
     points = np.asarray(points_m, dtype=float)
     lo, hi = points.min(axis=0), points.max(axis=0)
     free = polytopes.volume_m3(points) - _material_m3(points, material)
-    under: dict[int, float] = {}
+    tol = min(tol_m3, 0.01 * max(free, 0.0))  # a tiny cell is judged by its own scale
     partial: list[tuple[float, Overhang, np.ndarray]] = []
     for shadow in shadows:
         if np.any(shadow.bounds_m[0] >= hi) or np.any(lo >= shadow.bounds_m[1]):
@@ -142,22 +142,42 @@ def tunnel_verdict(
         if part is None:
             continue
         volume = polytopes.volume_m3(part) - _material_m3(part, material)
-        if volume <= tol_m3:
-            continue
-        under[shadow.piece] = under.get(shadow.piece, 0.0) + volume
-        partial.append((volume, shadow, part))
+        if volume > tol:
+            partial.append((volume, shadow, part))
     if not partial:
         return Verdict(False, None, 0.0, free)
-    # one piece's prisms are disjoint: together they may cover the cell
-    best_piece = max(under, key=lambda k: under[k])
-    if free - under[best_piece] <= tol_m3:
-        return Verdict(True, None, under[best_piece], free)
     partial.sort(key=lambda item: -item[0])
-    for volume, shadow, part in partial:
+    under = partial[0][0]
+    if len(partial) > 1 and free - under > tol:  # overhangs may cover the cell together
+        under = _union_m3(points, [shadow for _, shadow, _ in partial], material)
+    if free - under <= tol:
+        return Verdict(True, None, under, free)
+    for _, shadow, part in partial:
         plane = _boundary_plane(points, part, shadow.equations, tol_m3)
         if plane is not None:
-            return Verdict(volume > free / 2, plane, volume, free)
-    return Verdict(under[best_piece] > free / 2, None, under[best_piece], free)
+            return Verdict(under > free / 2, plane, under, free)
+    return Verdict(under > free / 2, None, under, free)
+
+
+def _union_m3(
+    points: np.ndarray, shadows: Sequence[Overhang], material: Sequence[ConvexCell]
+) -> float:
+    """Free volume of ``hull(points)`` under the union of ``shadows`` [m^3].
+
+    Each overhang takes its share of what the previous ones left, which is kept as convex
+    pieces (the parts outside each overhang's planes).
+    """
+    left = [points]
+    under = 0.0
+    for shadow in shadows:
+        rest: list[np.ndarray] = []
+        for piece in left:
+            part = polytopes.clip_all(piece, shadow.equations)
+            if part is not None:
+                under += polytopes.volume_m3(part) - _material_m3(part, material)
+            rest.extend(polytopes.outside_parts(piece, shadow.equations))
+        left = rest
+    return under
 
 
 def _material_m3(points: np.ndarray, material: Sequence[ConvexCell]) -> float:
@@ -266,3 +286,20 @@ def split_cells(
         else:
             out.append(ConvexCell.from_points(points, is_tunnel=is_tunnel, label=cell.label))
     return out, report
+
+
+def reflag(
+    cells: Sequence[ConvexCell],
+    shadows: Sequence[Overhang],
+    *,
+    tol_m3: float = TUNNEL_TOL_M3,
+    material: Sequence[ConvexCell] = (),
+) -> tuple[list[ConvexCell], dict[str, int]]:
+    """Flag cells by the rule without cutting them (a mixed cell takes its majority's flag).
+
+    For backends whose cells are cut at the tunnel boundary by construction (footprint prisms).
+    The report adds ``tunnel_flags_changed``: cells whose given flag the rule overrode.
+    """
+    out, report = split_cells(cells, shadows, tol_m3=tol_m3, material=material, cut=False)
+    changed = sum(a.is_tunnel != b.is_tunnel for a, b in zip(cells, out, strict=True))
+    return out, {**report, "tunnel_flags_changed": changed}

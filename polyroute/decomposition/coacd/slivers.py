@@ -199,16 +199,8 @@ def _crossing_planes(points: np.ndarray, neighbour: np.ndarray) -> np.ndarray | 
 def _outside_parts(
     points: np.ndarray, planes: np.ndarray, free_ratio: float, tunnel: bool
 ) -> list[Record]:
-    """Convex pieces of ``hull(points)`` outside the intersection of ``planes``."""
-    parts: list[Record] = []
-    current: np.ndarray | None = points
-    for plane in planes:
-        if current is None:
-            break
-        inner, outer = polytopes.split(current, plane)
-        if outer is not None:
-            volume = polytopes.volume_m3(outer)
-            if volume > 0.0:
-                parts.append((outer, volume * free_ratio, tunnel))
-        current = inner
-    return parts
+    """Convex pieces of ``hull(points)`` outside the intersection of ``planes``, as records."""
+    return [
+        (part, polytopes.volume_m3(part) * free_ratio, tunnel)
+        for part in polytopes.outside_parts(points, planes)
+    ]
