@@ -14,7 +14,7 @@ from polyroute.encoding import Configuration
 from polyroute.graph import SpatialGraph
 from polyroute.moves.geometry import Move, realise
 from polyroute.moves.memory import MoveMemory
-from polyroute.moves.symbolic import candidate_moves
+from polyroute.moves.symbolic import TIER_END_INSTEAD, candidate_moves
 from polyroute.routing import EditPlan
 
 
@@ -39,10 +39,15 @@ def choose_move(
 
     ``None`` when no move lowers the distance (``plan.cost`` is 0, or no block can be re-laid).
     """
-    moves = candidate_moves(plan, graph)
+    configuration = tuple(current.vertices)
+    # the moves of the plan's blocks first; the alternatives (end moves over several blocks,
+    # which rank after them) are worked out only when memory leaves none of those before them
+    moves = candidate_moves(plan, graph, alternatives=False)
+    first = memory.first_allowed(configuration, moves)
+    if first is None or first.tier >= TIER_END_INSTEAD:
+        moves = candidate_moves(plan, graph)
     if not moves:
         return None
-    configuration = tuple(current.vertices)
     chosen, variant, why = memory.choose(configuration, moves)
     memory.remember(configuration, chosen, variant)
     move = realise(

@@ -46,21 +46,39 @@ class MoveMemory:
         When every move is left out, the best one not tried here with a place point elsewhere
         in the target cell (variant 1, 2, ...).
         """
-        history = self.history
-        if history and configuration != self.aims[-1][-1]:
-            self.missed.add(self.aims[-1])  # the cable did not do what it predicted
-        undone = len(history) >= 2 and history[-2] == configuration != history[-1]
-        avoid = history[-1] if undone else None
+        self._note_miss(configuration)
+        undone = self._undone(configuration)
         first = moves[0]
         for variant in range(MAX_VARIANTS):
             for move in moves:
-                if (configuration, move.key, variant) in self.tried:
-                    continue
-                if variant == 0 and (move.result == avoid or _aim(move) in self.missed):
-                    continue
-                why = _why(first, move, variant, undone, configuration, self.tried)
-                return move, variant, why
+                if self._allowed(configuration, move, variant, undone):
+                    why = _why(first, move, variant, undone, configuration, self.tried)
+                    return move, variant, why
         return first, 0, "every move and place variant tried here: first choice again"
+
+    def first_allowed(
+        self, configuration: tuple[int, ...], moves: list[SymbolicMove]
+    ) -> SymbolicMove | None:
+        """The first of ``moves`` that :meth:`choose` would take at place variant 0, if any."""
+        self._note_miss(configuration)
+        undone = self._undone(configuration)
+        return next((m for m in moves if self._allowed(configuration, m, 0, undone)), None)
+
+    def _note_miss(self, configuration: tuple[int, ...]) -> None:
+        if self.history and configuration != self.aims[-1][-1]:
+            self.missed.add(self.aims[-1])  # the cable did not do what it predicted
+
+    def _undone(self, configuration: tuple[int, ...]) -> bool:
+        history = self.history
+        return len(history) >= 2 and history[-2] == configuration != history[-1]
+
+    def _allowed(
+        self, configuration: tuple[int, ...], move: SymbolicMove, variant: int, undone: bool
+    ) -> bool:
+        if (configuration, move.key, variant) in self.tried:
+            return False
+        avoid = self.history[-1] if undone else None
+        return variant > 0 or (move.result != avoid and _aim(move) not in self.missed)
 
     def remember(self, configuration: tuple[int, ...], move: SymbolicMove, variant: int) -> None:
         """Record a decision."""
