@@ -102,8 +102,11 @@ def test_simulated_plans_reach_the_goal_move_by_move(loaded_scenes, kinematic, n
         if plan.reached_goal:
             assert plan.stopped == "goal reached"
         # each move starts where the simulated cable was after the previous one
+        failed = plan.stopped.startswith(("the simulator failed", "the simulated cable"))
         for index in range(len(plan.moves)):
             steps = [s for s in plan.steps if s.move_index == index]
+            if failed and index == len(plan.moves) - 1:
+                continue  # the move the simulator failed in: its steps up to the failure
             assert steps and all(s.executed is not None for s in steps)
             after = steps[-1].executed
             if index + 1 < len(plan.moves):
@@ -113,8 +116,8 @@ def test_simulated_plans_reach_the_goal_move_by_move(loaded_scenes, kinematic, n
                 assert s.as_predicted == (s.predicted == tuple(_reduced(s.executed)))
         if plan.steps:
             assert plan.final == plan.steps[-1].executed
-        # the simulator holds the cable the plan ends with
-        assert tuple(encode(sim.cable_points(), g).vertices) == plan.final
+        if not failed:  # the simulator holds the cable the plan ends with
+            assert tuple(encode(sim.cable_points(), g).vertices) == plan.final
     assert reached >= len(seeds) - 1
 
 
