@@ -19,9 +19,11 @@ that many samples. Columns (medians of repeated runs, all paths interleaved in o
 * ``fcl``: python-fcl's AABB tree as the broad phase, step by step;
 * ``before``: the ``--baseline`` checkout's default ``encode``.
 
-``next_action`` (encode a 500-point cable, plan to the goal, map the first step) is timed on the
-bundled current cable for the bundled goal (whose first action is a tunnel action) and for a goal
-without tunnels, with the three stages timed inside the same loop. The host line gives the
+``next_action`` (encode a 500-point cable, plan to the goal, choose and realise the first move) is
+timed on the bundled current cable for the bundled goal (whose first move threads a tunnel) and
+for a goal without tunnels, with the three stages timed inside the same loop. A ``*`` after the
+goal means the baseline's first step is not ours (a baseline from before the moves maps one edit
+action: a different job, timed side by side all the same). The host line gives the
 median of ``sum(range(1000))`` in this process: this machine's speed varies from run to run, and
 that number says how fast it was during this one.
 """
@@ -199,8 +201,10 @@ def next_action_row(
         a = fns["ours"]().step
         with active(before.pkg):
             b = fns["before"]().step
-        if (a is None) != (b is None) or (a is not None and (a.name, a.phase) != (b.name, b.phase)):
-            raise SystemExit(f"{label}: the baseline's first step differs from ours")
+        if (a is None) != (b is None):
+            raise SystemExit(f"{label}: only one of the baseline and ours has a first step")
+        if a is not None and (a.name, a.phase) != (b.name, b.phase):
+            label += " *"  # a different first step (e.g. a move against a single edit action)
     t = interleaved(fns, 300, before)
     ms = {k: statistics.median(v) * 1e3 for k, v in t.items()}
     p95 = np.percentile(t["ours"], 95) * 1e3
