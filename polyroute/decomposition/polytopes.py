@@ -42,7 +42,7 @@ def clip(points_m: np.ndarray, plane: np.ndarray) -> np.ndarray | None:
     if not inside.any():
         return None
     a, b, va, vb = points[inside], points[~inside], values[inside], values[~inside]
-    t = va[:, None] / (va[:, None] - vb[None, :])
+    t = np.clip(va[:, None] / (va[:, None] - vb[None, :]), 0.0, 1.0)  # va may be > 0 (on)
     crossing = a[:, None, :] + t[..., None] * (b[None, :, :] - a[:, None, :])
     built = hull(np.vstack([a, crossing.reshape(-1, 3)]))
     return None if built is None else built[0]
