@@ -27,7 +27,7 @@ from polyroute.portals import (
     shared_face,
 )
 from polyroute.scene import WorkCell
-from polyroute.sequences import OUTSIDE
+from polyroute.sequences import OUTSIDE, JunctionTable
 from polyroute.tolerances import TOL, Tolerances
 from polyroute.transforms import inverse, transform_points
 
@@ -214,6 +214,19 @@ class SpatialGraph:
             if gap_hi - gap_lo > 1e-7:
                 out[m, 2] = gap_lo + (min(height_m, (gap_hi - gap_lo) / 2) if height_m > 0 else 0)
         return out
+
+    @property
+    def junctions(self) -> JunctionTable:
+        """Sets of three or more free cells round a common free point (found once).
+
+        Slack reduction removes loops and detours within one junction; see
+        :func:`polyroute.junctions.junction_table`.
+        """
+        if "junctions" not in self.derived:
+            from polyroute.junctions import junction_table
+
+            self.derived["junctions"] = junction_table(self)
+        return self.derived["junctions"]  # type: ignore[return-value]
 
     @property
     def piece_planes(self) -> tuple[np.ndarray, np.ndarray]:

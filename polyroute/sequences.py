@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
 from numbers import Integral
 
-from polyroute.errors import RoutingError
+from polyroute.errors import EncodingError, RoutingError
 
 OUTSIDE = -1
 
@@ -51,6 +52,15 @@ def as_vertex_sequence(values: Iterable[object], *, name: str = "sequence") -> t
     return tuple(out)
 
 
+def configuration_from_string(text: str) -> tuple[int, ...]:
+    """Parse ``"-1 4 7 -1"`` or ``"-1,4,7,-1"`` into a vertex tuple."""
+    parts = text.replace(",", " ").split()
+    try:
+        return as_vertex_sequence([float(v) for v in parts], name="configuration")
+    except ValueError as exc:
+        raise EncodingError(f"cannot parse configuration {text!r}: {exc}") from exc
+
+
 def collapse_repeats(sequence: Sequence[int]) -> tuple[int, ...]:
     """Merge runs of equal consecutive vertices: ``a a b b a -> a b a``."""
     out: list[int] = []
@@ -60,34 +70,148 @@ def collapse_repeats(sequence: Sequence[int]) -> tuple[int, ...]:
     return tuple(out)
 
 
-def reduce_slack_with_origin(sequence: Sequence[int]) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """Reduce slack ``x y x -> x`` until none is left, in linear time.
+@dataclass(frozen=True, eq=False)
+class JunctionTable:
+    """The junctions of a spatial graph, for slack reduction.
 
-    Repeats are collapsed first. A stack scan removes every palindromic excursion: when the
-    element two below the top equals the incoming vertex, the top (the excursion) is dropped and
-    the incoming vertex merges with the one below it. The result has no ``x y x`` window and no
-    repeats, and it is the unique fully reduced form (the rewriting system is confluent).
+    A junction is a set of three or more cells whose closures share a point of free space
+    (found by :func:`polyroute.junctions.junction_table`). Two cells always form one (their
+    shared face), so a table with no junctions reduces palindromes only.
+
+    Attributes:
+        junctions: the cells of each junction, sorted (maximal sets only).
+        points_m: a common free point of each junction, world frame [m].
+        edges: the graph edges between two cells of a common junction, ``(min, max)``.
+    """
+
+    junctions: tuple[tuple[int, ...], ...] = ()
+    points_m: tuple[tuple[float, float, float], ...] = ()
+    edges: frozenset[tuple[int, int]] = frozenset()
+    masks: dict[int, int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        masks: dict[int, int] = {}
+        for k, cells in enumerate(self.junctions):
+            for cell in cells:
+                masks[cell] = masks.get(cell, 0) | (1 << k)
+        object.__setattr__(self, "masks", masks)
+
+    def __bool__(self) -> bool:
+        return bool(self.junctions)
+
+    def adjacent(self, u: int, v: int) -> bool:
+        """``u`` and ``v`` share a face and a junction."""
+        return (min(u, v), max(u, v)) in self.edges
+
+    def within_one(self, cells: Iterable[int]) -> bool:
+        """The cells are at most two, or all lie in one junction."""
+        distinct = set(cells)
+        if len(distinct) <= 2:
+            return True
+        mask = -1
+        for cell in distinct:
+            mask &= self.masks.get(cell, 0)
+        return mask != 0
+
+
+NO_JUNCTIONS = JunctionTable()
+
+
+def reduce_slack_with_origin(
+    sequence: Sequence[int], junctions: JunctionTable | None = None
+) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Reduce slack until none is left; see docs/encoding.md for the rule.
+
+    Repeats are collapsed first. A *stretch* is a run of consecutive elements; it is *within a
+    junction* when its cells are at most two or all lie in one junction of ``junctions``.
+    Two passes, left to right, each with a stack (so linear time):
+
+    1. *loops*: a stretch within a junction that ends where it starts (``x ... x``, the
+       palindrome ``x y x`` among them) becomes its first element;
+    2. *detours* (only with junctions): a stretch within a junction whose ends share a face
+       (``x ... y``) becomes those two ends; loops are still removed.
+
+    When an element arrives, the longest such stretch ending at it is replaced. Only elements
+    are dropped, so the result is a walk when the input is one, and it has no such stretch
+    left. Without junctions this is exactly ``x y x -> x``, whose result is unique.
 
     Returns:
         ``(reduced, first_index)`` where ``first_index[k]`` is the index in the collapsed input of
         the first element merged into ``reduced[k]``; element ``k`` spans collapsed indices
         ``first_index[k] .. first_index[k + 1] - 1``.
     """
+    table = junctions or NO_JUNCTIONS
     collapsed = collapse_repeats(sequence)
+    reduced, origin = _reduce_pass(collapsed, range(len(collapsed)), table, detours=False)
+    if table:
+        reduced, origin = _reduce_pass(reduced, origin, table, detours=True)
+    return tuple(reduced), tuple(origin)
+
+
+def reduce_slack(
+    sequence: Sequence[int], junctions: JunctionTable | None = None
+) -> tuple[int, ...]:
+    """``sequence`` with repeats collapsed and slack reduced (palindromes without junctions)."""
+    return reduce_slack_with_origin(sequence, junctions)[0]
+
+
+def _reduce_pass(
+    sequence: Sequence[int], origin: Sequence[int], table: JunctionTable, *, detours: bool
+) -> tuple[list[int], list[int]]:
+    """One stack pass of :func:`reduce_slack_with_origin` (loops, or loops and detours)."""
     stack: list[int] = []
-    origin: list[int] = []
-    for index, vertex in enumerate(collapsed):
-        if len(stack) >= 2 and stack[-2] == vertex:
-            stack.pop()
-            origin.pop()
-            continue
-        if stack and stack[-1] == vertex:
-            continue
-        stack.append(vertex)
-        origin.append(index)
-    return tuple(stack), tuple(origin)
+    first: list[int] = []
+    for vertex, index in zip(sequence, origin, strict=True):
+        while True:
+            if stack and stack[-1] == vertex:
+                break  # a repeat merges with the element before it
+            start = _reducible_start(stack, vertex, table, detours)
+            if start < 0:
+                stack.append(vertex)
+                first.append(index)
+                break
+            del stack[start + 1 :], first[start + 1 :]
+            if stack[start] == vertex:
+                break  # a loop: the vertex merges with the stretch's first element
+            # a detour: its ends stay; the vertex arrives again after the first end
+    return stack, first
 
 
-def reduce_slack(sequence: Sequence[int]) -> tuple[int, ...]:
-    """Return ``sequence`` with repeats collapsed and slack ``x y x -> x`` reduced away."""
-    return reduce_slack_with_origin(sequence)[0]
+def _reducible_start(stack: list[int], vertex: int, table: JunctionTable, detours: bool) -> int:
+    """Start of the longest reducible stretch ``stack[start:] + [vertex]``, or -1."""
+    if len(stack) < 2:
+        return -1
+    masks = table.masks
+    last = stack[-1]
+    seen = {vertex, last}
+    mask = masks.get(vertex, 0) & masks.get(last, 0)
+    best = -1
+    for start in range(len(stack) - 2, -1, -1):
+        cell = stack[start]
+        if cell not in seen:
+            seen.add(cell)
+            mask &= masks.get(cell, 0)
+        if len(seen) > 2 and not mask:
+            break
+        if cell == vertex or (detours and table.adjacent(cell, vertex)):
+            best = start
+    return best
+
+
+def unpack_walk_summary(
+    summary: Sequence[int], junctions: JunctionTable | None = None
+) -> tuple[tuple[int, ...], tuple[int, ...], list[int]]:
+    """``(reduced, collapsed, span_starts)`` of a packed walk summary.
+
+    ``summary`` is :func:`polyroute.halfspace_kernels.summarize_walk`'s, as a list. With
+    ``junctions`` it must have been made without reduction (its starts are then those of every
+    run), and the reduction happens here.
+    """
+    n_collapsed, n_reduced, *packed = summary
+    collapsed = tuple(packed[:n_collapsed])
+    reduced = tuple(packed[n_collapsed : n_collapsed + n_reduced])
+    starts = packed[n_collapsed + n_reduced :]
+    if junctions:
+        reduced, first = reduce_slack_with_origin(collapsed, junctions)
+        starts = [starts[k] for k in first] + starts[-1:]
+    return reduced, collapsed, starts

@@ -1,0 +1,147 @@
+"""Junctions: three or more cells round a common point of free space, found from the geometry.
+
+A loop of the cable through the cells of one junction encloses no fixture, so slack reduction
+removes it (see :func:`polyroute.sequences.reduce_slack_with_origin` and docs/encoding.md).
+Candidate points are the cells' vertices (a vertex of one cell on a face or an edge of another,
+a T-junction, included); a point belongs to every cell whose closure holds it within
+``tol.plane_m``. A junction needs a point at least :data:`FREE_MARGIN_M` from every fixture
+piece, and only cells that hold no fixture material take part (``corners`` cells hold wedges
+of the fixtures at their corners: round such a corner a loop may enclose the fixture).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from polyroute.sequences import JunctionTable
+from polyroute.tolerances import TOL, Tolerances
+
+if TYPE_CHECKING:
+    from polyroute.decomposition.base import ConvexCell
+    from polyroute.graph import SpatialGraph
+
+#: A junction's point keeps at least this far from every fixture piece [m].
+FREE_MARGIN_M = 1e-5
+
+
+def junction_table(graph: SpatialGraph, *, tol: Tolerances = TOL) -> JunctionTable:
+    """The junctions of ``graph``: maximal sets of free cells round a common free point."""
+    points = _candidate_points(graph.cells, tol.merge_m)
+    members = _members(graph.cells, points, tol.plane_m)
+    free_point = graph.fixture_distance_m(points) > FREE_MARGIN_M
+    overlapping = _cells_overlapping_fixtures(graph, members, tol.plane_m)
+    found: dict[tuple[int, ...], np.ndarray] = {}
+    groups: dict[tuple[int, ...], list[int]] = {}
+    for k, cells in enumerate(members):
+        cells = tuple(c for c in cells if c not in overlapping)
+        if len(cells) >= 3:
+            groups.setdefault(cells, []).append(k)
+    for cells, indices in groups.items():
+        point = _free_common_point(graph, cells, points[indices], free_point[indices], tol)
+        if point is not None:
+            found[cells] = point
+    maximal = _maximal(found)
+    return JunctionTable(
+        junctions=tuple(maximal),
+        points_m=tuple(tuple(float(x) for x in found[cells]) for cells in maximal),
+        edges=_edges_within(graph, maximal),
+    )
+
+
+def _candidate_points(cells: Sequence[ConvexCell], merge_m: float) -> np.ndarray:
+    """Every cell vertex once (vertices closer than ``merge_m`` merged)."""
+    points = np.concatenate([cell.vertices_m for cell in cells])
+    keys = np.round(points / merge_m).astype(np.int64)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+def _members(cells: Sequence[ConvexCell], points: np.ndarray, plane_m: float) -> list[list[int]]:
+    """For each point, the cells whose closure holds it (within ``plane_m``)."""
+    members: list[list[int]] = [[] for _ in range(len(points))]
+    for index, cell in enumerate(cells):
+        lo, hi = cell.bounds_m
+        near = np.flatnonzero(((points >= lo - plane_m) & (points <= hi + plane_m)).all(axis=1))
+        inside = near[cell.signed_distance_bound(points[near]) <= plane_m]
+        for k in inside.tolist():
+            members[k].append(index)
+    return members
+
+
+def _cells_overlapping_fixtures(
+    graph: SpatialGraph, members: list[list[int]], depth_m: float
+) -> set[int]:
+    """Cells among the candidates that share more than ``depth_m`` of depth with a piece.
+
+    Two convex polytopes are apart when a facet plane of one leaves the other's vertices on
+    its outer side; without such a plane they count as overlapping (a pair apart only along
+    an edge direction counts too, which only leaves a cell out of junctions).
+    """
+    pieces = [piece for _, piece in graph.fixture_pieces]
+    if not pieces:
+        return set()
+    piece_lo = np.array([piece.vertices_m.min(axis=0) for piece in pieces])
+    piece_hi = np.array([piece.vertices_m.max(axis=0) for piece in pieces])
+    out: set[int] = set()
+    for c in sorted({c for cells in members if len(cells) >= 3 for c in cells}):
+        cell = graph.cells[c]
+        lo, hi = cell.vertices_m.min(axis=0), cell.vertices_m.max(axis=0)
+        boxes_meet = ((piece_lo < hi - depth_m) & (piece_hi > lo + depth_m)).all(axis=1)
+        if any(_overlap(cell, pieces[k], depth_m) for k in np.flatnonzero(boxes_meet)):
+            out.add(c)
+    return out
+
+
+def _overlap(a: ConvexCell, b: ConvexCell, depth_m: float) -> bool:
+    apart = _apart(a.equations, b.vertices_m, depth_m) or _apart(b.equations, a.vertices_m, depth_m)
+    return not apart
+
+
+def _apart(equations: np.ndarray, vertices: np.ndarray, depth_m: float) -> bool:
+    values = vertices @ equations[:, :3].T + equations[:, 3]
+    return bool((values.min(axis=0) >= -depth_m).any())
+
+
+def _free_common_point(
+    graph: SpatialGraph,
+    cells: tuple[int, ...],
+    points: np.ndarray,
+    free: np.ndarray,
+    tol: Tolerances,
+) -> np.ndarray | None:
+    """A free point in the closures of all ``cells``: a candidate, or the candidates' mean.
+
+    The mean covers a common edge whose two ends both lie on fixtures (the points with the
+    same cells span the convex common part, so their mean lies in it).
+    """
+    if free.any():
+        return points[int(np.argmax(free))]
+    mean = points.mean(axis=0)
+    if graph.fixture_distance_m(mean[None])[0] <= FREE_MARGIN_M:
+        return None
+    inside = all(graph.cells[c].signed_distance_bound(mean[None])[0] <= tol.plane_m for c in cells)
+    return mean if inside else None
+
+
+def _maximal(found: dict[tuple[int, ...], np.ndarray]) -> list[tuple[int, ...]]:
+    """The sets not contained in another, sorted."""
+    by_size = sorted(found, key=lambda cells: (-len(cells), cells))
+    kept: list[tuple[int, ...]] = []
+    for cells in by_size:
+        if not any(set(cells) <= set(other) for other in kept):
+            kept.append(cells)
+    return sorted(kept)
+
+
+def _edges_within(graph: SpatialGraph, junctions: list[tuple[int, ...]]) -> frozenset:
+    """Graph edges between two cells of one junction, ``(min, max)``."""
+    return frozenset(
+        (u, v)
+        for cells in junctions
+        for i, u in enumerate(cells)
+        for v in cells[i + 1 :]
+        if graph.has_edge(u, v)
+    )
