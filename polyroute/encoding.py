@@ -3,7 +3,8 @@
 Steps: validate and resample the points evenly; locate each sample's cell (exact half-space
 containment, the deepest cell where hulls overlap; ``-1`` beyond the side walls; above the work
 volume counts as the cell beneath); collapse repeats; refine segments whose consecutive cells
-are not adjacent; reduce slack ``x y x -> x``. A cable that passes through a fixture deeper than
+are not adjacent; reduce slack (loops and detours within a junction of cells, docs/encoding.md;
+``x y x -> x`` among them). A cable that passes through a fixture deeper than
 the perception tolerance is an :class:`~polyroute.errors.EncodingError` naming where.
 """
 
@@ -21,7 +22,12 @@ import numpy as np
 from polyroute.errors import EncodingError
 from polyroute.graph import SpatialGraph
 from polyroute.locate import CellLocator, GridLocator, locator_for
-from polyroute.sequences import OUTSIDE, collapse_repeats
+from polyroute.sequences import (
+    OUTSIDE,
+    collapse_repeats,
+    configuration_from_string,
+    unpack_walk_summary,
+)
 from polyroute.tolerances import TOL, Tolerances
 
 #: Largest number of input points accepted (a cable detector delivers far fewer).
@@ -115,7 +121,7 @@ class EncodeOptions:
 
     Attributes:
         spacing_m: resampling step along the cable [m].
-        reduce_slack: reduce ``x y x -> x`` (the unreduced walk is kept either way).
+        reduce_slack: reduce slack with the graph's junctions (the unreduced walk is kept).
         method: cell location method, ``"grid"`` (numpy voxel grid, the default, faster in
             ``benchmarks/bench_encoding.py``) or ``"fcl"`` (python-fcl broad phase).
         max_refine_depth: bisections of a segment whose end cells are not adjacent.
@@ -250,7 +256,9 @@ def encode(
     # NaN or infinite coordinate as a non-finite length and hands the cable to the step path,
     # whose validate_points reports it.
     points = points_m if _plain_points(points_m) else validate_points(points_m)
-    walk = _compiled_walk(points, graph, locator, options) if options.fast_path else None  # type: ignore[arg-type]
+    junctions = graph.junctions if options.reduce_slack else None
+    kernel_reduces = options.reduce_slack and not junctions  # else unpack_walk_summary does
+    walk = _compiled_walk(points, graph, locator, options, kernel_reduces)  # type: ignore[arg-type]
     if walk is None:
         from polyroute import halfspace_kernels
 
@@ -259,16 +267,15 @@ def encode(
         vertices = locator.locate(samples, tol=options.tol)
         samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
         vertices = np.ascontiguousarray(vertices, dtype=np.int64)
-        summary = halfspace_kernels.summarize_walk(vertices, options.reduce_slack)
+        summary = halfspace_kernels.summarize_walk(vertices, kernel_reduces)
     else:
         samples, arc, vertices, summary = walk
     if graph.cells_hold_fixtures:
         _check_fixtures(samples, arc, graph, locator, options.tol)
-    n_collapsed, n_reduced, *packed = summary.tolist()
-    starts = packed[n_collapsed + n_reduced :]
+    reduced, unreduced, starts = unpack_walk_summary(summary.tolist(), junctions)
     return Configuration(
-        vertices=tuple(packed[n_collapsed : n_collapsed + n_reduced]),
-        unreduced=tuple(packed[:n_collapsed]),
+        vertices=reduced,
+        unreduced=unreduced,
         samples_m=samples,
         sample_vertices=vertices,
         arc_length_m=arc,
@@ -339,7 +346,11 @@ def _adjacency_csr(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _compiled_walk(
-    points: np.ndarray, graph: SpatialGraph, locator: CellLocator, options: EncodeOptions
+    points: np.ndarray,
+    graph: SpatialGraph,
+    locator: CellLocator,
+    options: EncodeOptions,
+    reduce_palindromes: bool = True,
 ) -> tuple[np.ndarray, ...] | None:
     """Samples, arc lengths, vertices and the walk's summary in one compiled call, or ``None``.
 
@@ -350,7 +361,7 @@ def _compiled_walk(
     :func:`polyroute.halfspace_kernels.summarize_walk` of the vertices, and ``None`` sends the
     cable step by step.
     """
-    if not isinstance(locator, GridLocator) or locator.graph is not graph:
+    if not options.fast_path or not isinstance(locator, GridLocator) or locator.graph is not graph:
         return None
     # the arguments for these options: the last options' by identity (no hashing of the
     # tolerances in a loop), else by value
@@ -361,9 +372,7 @@ def _compiled_walk(
         args = _walk_arguments(graph, locator, options)
         locator.derived["walk, last options"] = (options, args)
     kernels = locator.kernels
-    *walk, status = kernels.encode_walk(
-        points, float(options.spacing_m), *args, options.reduce_slack
-    )
+    *walk, status = kernels.encode_walk(points, float(options.spacing_m), *args, reduce_palindromes)
     if status != kernels.WALK_DONE:
         return None
     return walk
@@ -560,17 +569,6 @@ def _corner_path(
     except (nx.NetworkXNoPath, nx.NodeNotFound):
         return None
     return [int(v) for v in path[1:-1]]
-
-
-def configuration_from_string(text: str) -> tuple[int, ...]:
-    """Parse ``"-1 4 7 -1"`` or ``"-1,4,7,-1"`` into a vertex tuple."""
-    from polyroute.sequences import as_vertex_sequence
-
-    parts = text.replace(",", " ").split()
-    try:
-        return as_vertex_sequence([float(v) for v in parts], name="configuration")
-    except ValueError as exc:
-        raise EncodingError(f"cannot parse configuration {text!r}: {exc}") from exc
 
 
 def encode_many(

@@ -216,6 +216,7 @@ class _Realiser:
         else:
             k = lo
         element = _element_of(spans, k)
+        k = self.places.in_cell(k, spans[element], g[element])
         place = PlacePoint(self.places.samples[k], self.places.tangent(k), g[element], "goal cable")
         via = self._thinned(range(lo, k))
         return self._varied(place, element, last), via
@@ -275,16 +276,16 @@ class _Realiser:
             k = lo
             if a == 0 and offset_m > 0:
                 k = int(np.searchsorted(self.goal_arc, offset_m))
-            via = self._thinned(range(hi - 1, k, -1))
         else:
             lo = spans[a][0] if b > a else spans[b - 1][1]
             hi = spans[b - 1][1] if b > a else lo
             k = hi - 1 if b > a else lo
             if b == len(g) and offset_m > 0:
                 k = int(np.searchsorted(self.goal_arc, self.goal_arc[-1] - offset_m))
-            via = self._thinned(range(lo, k))
         k = int(min(max(k, 0), len(samples) - 1))
         element = _element_of(spans, k)
+        k = self.places.in_cell(k, spans[element], g[element])
+        via = self._thinned(range(hi - 1, k, -1) if head else range(lo, k))
         place = PlacePoint(samples[k], self.places.tangent(k), g[element], "goal cable")
         return self._varied(place, element, last), (*through, *via)
 
@@ -379,7 +380,7 @@ class _Realiser:
             return PlacePoint(centre, place.tangent, place.vertex, "cell")
         a, b = self.places.spans[element]
         k = a + (b - a) // 4 if v == 2 else a + (3 * (b - a)) // 4
-        k = min(max(k, a), b - 1)
+        k = self.places.in_cell(min(max(k, a), b - 1), (a, b), place.vertex)
         return PlacePoint(
             self.places.samples[k], self.places.tangent(k), place.vertex, "goal cable"
         )

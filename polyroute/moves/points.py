@@ -73,6 +73,7 @@ class GoalPlaces:
     ) -> None:
         self.spans: list[tuple[int, int]] = []
         self.samples = np.empty((0, 3))
+        self.vertices = np.empty(0, dtype=np.int64)
         if goal is None:
             return
         # a closed loop keeps its goal: its orientation and the clearances found on it are
@@ -88,12 +89,24 @@ class GoalPlaces:
                 spans, samples = list(goal.spans), goal.samples_m
             vertices = goal.sample_vertices[::-1] if goal_reversed else goal.sample_vertices
             room = _RoomySearch(graph, samples, vertices, None)
-            cache[key] = (graph, spans, samples, room, unit_tangents(samples))
-        _, self.spans, self.samples, self._room, self._tangents = cache[key]
+            cache[key] = (graph, spans, samples, vertices, room, unit_tangents(samples))
+        _, self.spans, self.samples, self.vertices, self._room, self._tangents = cache[key]
 
     def tangent(self, sample: int) -> np.ndarray:
         """(3,) unit tangent of the goal cable at ``sample``."""
         return self._tangents[sample]
+
+    def in_cell(self, k: int, span: tuple[int, int], vertex: int) -> int:
+        """The sample of ``span`` nearest ``k`` that lies in ``vertex`` (``k`` if none does).
+
+        An element's span also holds the slack folded into it (loops, detours round a junction),
+        which lies in other cells: a cable end placed there would lie in those.
+        """
+        if self.vertices[k] == vertex:
+            return k
+        a, b = span
+        inside = a + np.flatnonzero(self.vertices[a:b] == vertex)
+        return int(inside[np.argmin(np.abs(inside - k))]) if len(inside) else k
 
     def roomy(self, a: int, b: int, *, target: int | None = None) -> int:
         """The goal sample of ``[a, b)`` nearest ``target`` with room for the gripper.

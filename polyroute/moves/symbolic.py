@@ -4,10 +4,12 @@ An edit plan's alignment splits into *blocks*: maximal runs of non-keep actions 
 (matched) elements. Re-laying one block replaces the current stretch between its two anchors
 (kept elements, or a cable end) by the goal's stretch between the same anchors::
 
-    result = reduce_slack(current[:i1] + goal[j1:j2] + current[i2:])
+    result = reduce_slack(current[:i1] + goal[j1:j2] + current[i2:], graph.junctions)
 
 Both sequences are walks and the anchors match (the same vertex), so the joins are goal
-edges: the result is a walk, and slack reduction keeps it one. A move is one or a few
+edges: the result is a walk, and slack reduction keeps it one. It is the encoder's reduction,
+with the graph's junctions and along the cable from its head, so a predicted configuration is
+the one the cable laid that way encodes to. A move is one or a few
 pick-and-place steps doing such a re-lay; every step has its predicted result (a walk) and that
 result's edit distance to the goal, and a move is offered only when each step lowers it.
 
@@ -40,7 +42,7 @@ import networkx as nx
 
 from polyroute.graph import SpatialGraph
 from polyroute.routing import EditPlan, edit_distance, plan_route
-from polyroute.sequences import OUTSIDE, reduce_slack
+from polyroute.sequences import OUTSIDE, JunctionTable, reduce_slack
 
 MoveKind = Literal["end", "stretch", "thread"]
 StepPhase = Literal["end", "stretch", "free_end", "thread", "restore"]
@@ -98,10 +100,16 @@ def blocks(plan: EditPlan) -> tuple[Block, ...]:
 
 
 def relay(
-    current: Sequence[int], goal: Sequence[int], i1: int, i2: int, j1: int, j2: int
+    current: Sequence[int],
+    goal: Sequence[int],
+    i1: int,
+    i2: int,
+    j1: int,
+    j2: int,
+    junctions: JunctionTable | None = None,
 ) -> tuple[int, ...]:
-    """``current[i1:i2]`` re-laid as ``goal[j1:j2]``, slack reduced."""
-    return reduce_slack((*current[:i1], *goal[j1:j2], *current[i2:]))
+    """``current[i1:i2]`` re-laid as ``goal[j1:j2]``, slack reduced (with ``junctions``)."""
+    return reduce_slack((*current[:i1], *goal[j1:j2], *current[i2:]), junctions)
 
 
 @dataclass(frozen=True)
@@ -295,7 +303,7 @@ def _plan_moves(
             v in tunnels for v in gol[b.j1 : b.j2]
         )
         if not stretch_tunnels:
-            result = relay(cur, gol, b.i1, b.i2, b.j1, b.j2)
+            result = relay(cur, gol, b.i1, b.i2, b.j1, b.j2, graph.junctions)
             step = SymbolicStep("stretch", result, distance(result), lay=(b.j1, b.j2))
             out.append(
                 SymbolicMove(
@@ -372,7 +380,7 @@ def _end_moves(
         return i if end == "head" else n - 1 - i
 
     def step(phase: StepPhase, seq: tuple[int, ...], **kw) -> SymbolicStep:
-        result = back(reduce_slack(seq))
+        result = reduce_slack(back(seq), graph.junctions)  # reduced from the cable's head
         return SymbolicStep(phase, result, distance(result), **kw)
 
     def move(kind: MoveKind, steps: list[SymbolicStep], style: str = "") -> SymbolicMove:

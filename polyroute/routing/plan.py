@@ -267,7 +267,8 @@ def plan_route(
         tunnels: tunnel vertex ids (added to ``graph.tunnel_vertices`` when a graph is given).
         directed: the cable has a fixed head and tail; otherwise the cheaper of the goal and the
             reversed goal is used (on a tie, the goal as given).
-        reduce_slack: reduce slack ``x y x -> x`` (and repeats) in both sequences first.
+        reduce_slack: reduce slack (and repeats) in both sequences first, with the junctions of
+            ``graph`` when it has them (:func:`polyroute.sequences.reduce_slack`).
         graph: optional spatial graph; every vertex must be one of its vertices.
 
     Returns:
@@ -309,6 +310,11 @@ def _plan(
     something do the checks and the reduction run here, and the plan is made again.
     """
     cur, gol, tunnel_set, limit = _validated(current, goal, tunnels, graph)
+    junctions = getattr(graph, "junctions", None) if slack else None
+    if junctions:  # the kernels' screen knows palindromes only: reduce here
+        cur, gol = _checked(graph, cur, gol, False, limit)
+        cur, gol = reduce_slack(cur, junctions), reduce_slack(gol, junctions)
+        slack, limit = False, dp.NO_LIMIT
     if (len(cur) + 1) * (len(gol) + 1) > PYTHON_MAX_CELLS:
         cost, rev, rows = _compiled(cur, gol, tunnel_set, directed, backtrace, limit, slack)
         if cost >= 0:
