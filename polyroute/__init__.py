@@ -27,7 +27,7 @@ _EXPORTS = {
     "build_graph": "polyroute.graph",
     "SpatialGraph": "polyroute.graph",
     "encode": "polyroute.encoding",
-    "read_cable": "polyroute.encoding",
+    "read_cable": "polyroute.cable_files",
     "Configuration": "polyroute.encoding",
     "EncodeOptions": "polyroute.encoding",
     "reduce_slack": "polyroute.sequences",

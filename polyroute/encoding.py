@@ -10,15 +10,14 @@ the perception tolerance is an :class:`~polyroute.errors.EncodingError` naming w
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
+from polyroute.cable_files import MAX_POINTS, read_cable, validate_points
 from polyroute.errors import EncodingError
 from polyroute.graph import SpatialGraph
 from polyroute.locate import CellLocator, GridLocator, locator_for
@@ -30,8 +29,6 @@ from polyroute.sequences import (
 )
 from polyroute.tolerances import TOL, Tolerances
 
-#: Largest number of input points accepted (a cable detector delivers far fewer).
-MAX_POINTS = 2_000_000
 #: Largest number of samples after resampling.
 MAX_SAMPLES = 2_000_000
 
@@ -140,76 +137,6 @@ class EncodeOptions:
 
 
 _DEFAULT_OPTIONS = EncodeOptions()
-
-
-def read_cable(path: str | Path) -> np.ndarray:
-    """Read cable points from ``.npy``, ``.csv`` or ``.json``.
-
-    CSV: ``x,y,z`` rows, ``#`` comments, an optional header row. JSON: a list of ``[x, y, z]``
-    or ``{"points": [...]}``.
-
-    Raises:
-        EncodingError: the file is missing, of an unknown type or malformed.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise EncodingError(f"cable file {str(path)!r} does not exist")
-    suffix = path.suffix.lower()
-    try:
-        if suffix == ".npy":
-            points = np.load(path, allow_pickle=False)
-        elif suffix == ".csv":
-            rows = [
-                line
-                for line in path.read_text(encoding="utf-8").splitlines()
-                if line.strip() and not line.lstrip().startswith("#")
-            ]
-            if rows and not _is_numeric_row(rows[0]):
-                rows = rows[1:]
-            points = np.array([[float(v) for v in row.split(",")] for row in rows], dtype=float)
-        elif suffix == ".json":
-            data = json.loads(path.read_text(encoding="utf-8"))
-            if isinstance(data, dict):
-                data = data.get("points")
-            points = np.asarray(data, dtype=float)
-        else:
-            raise EncodingError(
-                f"cable file {path.name!r} has an unknown type; valid: .npy, .csv, .json"
-            )
-    except EncodingError:
-        raise
-    except (ValueError, TypeError, OSError, json.JSONDecodeError) as exc:
-        raise EncodingError(f"cannot read cable points from {str(path)!r}: {exc}") from exc
-    return validate_points(points, name=str(path))
-
-
-def _is_numeric_row(row: str) -> bool:
-    try:
-        [float(v) for v in row.split(",")]
-    except ValueError:
-        return False
-    return True
-
-
-def validate_points(points: object, *, name: str = "cable") -> np.ndarray:
-    """Check that ``points`` is a finite (N, 3) array with N >= 2 and N <= MAX_POINTS."""
-    try:
-        array = np.asarray(points, dtype=float)
-    except (ValueError, TypeError) as exc:
-        raise EncodingError(f"{name}: points must be an (N, 3) array of numbers: {exc}") from exc
-    if array.ndim != 2 or array.shape[1] != 3:
-        raise EncodingError(f"{name}: points must have shape (N, 3), got {array.shape}")
-    if len(array) < 2:
-        raise EncodingError(f"{name}: a cable needs at least 2 points, got {len(array)}")
-    if len(array) > MAX_POINTS:
-        raise EncodingError(f"{name}: {len(array)} points exceed the limit of {MAX_POINTS}")
-    if not np.isfinite(array).all():
-        bad = ~np.isfinite(array).all(axis=1)
-        raise EncodingError(
-            f"{name}: point {int(np.argmax(bad))} is not finite ({array[bad][0].tolist()}); "
-            f"all coordinates must be finite numbers in metres"
-        )
-    return array
 
 
 def resample(points_m: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
