@@ -22,24 +22,21 @@ SCENES = available_scenes()
 _SLIVERS = "issue 13 item 1: slivers (cells thinner than 1 mm) are not merged or cut away"
 _SLACK = "issue 13 item 4: slack reduction keeps loops that enclose no fixture"
 _PRISMS = "issue 13 item 3: free space under leaning legs is dropped (prism approximation)"
-_STRADDLE = "issue 13 item 1: coacd returns cells inside a leaning loop's legs"
-_TUNNELS = "issue 13 item 2: tunnel flags under slanted overhangs are not decided by geometry"
 
 #: (backend, scene, check) -> the issue 13 item that makes the check fail today.
 KNOWN: dict[tuple[str, str, str], str] = {
     ("corners", "two_level", "thin"): _SLIVERS,
     ("layered", "two_level", "thin"): _SLIVERS,
-    ("coacd", "two_level", "thin"): _SLIVERS,
-    ("coacd", "nist_board", "thin"): _SLIVERS,
-    ("coacd", "two_level", "pairs"): _SLACK,
+    ("coacd", "nist_board", "pairs"): _SLACK,
+    ("coacd", "two_level", "pairs"): (
+        "issue 13 item 3: a cable through the L-shaped tunnel is refused, 'the cable jumps from "
+        "vertex 9 to the non-adjacent vertex 26 between' one point given twice"
+    ),
     # the rack, once it is in meshes/ (measured on /work/rack_dev)
     ("corners", "rack", "thin"): _SLIVERS,
     ("layered", "rack", "thin"): _SLIVERS,
-    ("coacd", "rack", "thin"): _SLIVERS,
     ("corners", "rack", "uncovered"): _PRISMS,
     ("layered", "rack", "uncovered"): _PRISMS,
-    ("coacd", "rack", "tunnels"): _TUNNELS,
-    ("coacd", "rack", "straddle"): _STRADDLE,
     ("layered", "rack", "pairs"): _SLACK,
     ("coacd", "rack", "pairs"): _SLACK,
 }
