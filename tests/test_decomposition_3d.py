@@ -76,7 +76,7 @@ def stacked(tmp_path_factory: pytest.TempPathFactory) -> tuple[WorkCell, Decompo
     return scene, decompose(scene, backend="coacd", cache=False)
 
 
-@pytest.fixture(params=["loops", "stacked"])
+@pytest.fixture(params=[pytest.param("loops", marks=pytest.mark.slow), "stacked"])
 def coacd_run(request: pytest.FixtureRequest) -> tuple[WorkCell, Decomposition]:
     return request.getfixturevalue(request.param)
 

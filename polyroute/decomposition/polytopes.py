@@ -36,11 +36,11 @@ def clip(points_m: np.ndarray, plane: np.ndarray) -> np.ndarray | None:
     """
     points = np.asarray(points_m, dtype=float)
     values = points @ plane[:3] + plane[3]
-    inside = values <= ON_PLANE_M
-    if inside.all():
+    if values.max() <= ON_PLANE_M:
         return points
-    if not inside.any():
+    if values.min() >= -ON_PLANE_M:  # nothing strictly inside: empty, or flat on the plane
         return None
+    inside = values <= ON_PLANE_M
     a, b, va, vb = points[inside], points[~inside], values[inside], values[~inside]
     t = np.clip(va[:, None] / (va[:, None] - vb[None, :]), 0.0, 1.0)  # va may be > 0 (on)
     crossing = a[:, None, :] + t[..., None] * (b[None, :, :] - a[:, None, :])

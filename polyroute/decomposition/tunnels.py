@@ -173,8 +173,10 @@ def _union_m3(
         rest: list[np.ndarray] = []
         for piece in left:
             part = polytopes.clip_all(piece, shadow.equations)
-            if part is not None:
-                under += polytopes.volume_m3(part) - _material_m3(part, material)
+            if part is None:  # wholly outside this overhang
+                rest.append(piece)
+                continue
+            under += polytopes.volume_m3(part) - _material_m3(part, material)
             rest.extend(polytopes.outside_parts(piece, shadow.equations))
         left = rest
     return under
