@@ -27,7 +27,6 @@ _PRISMS = "issue 13 item 3: free space under leaning legs is dropped (prism appr
 KNOWN: dict[tuple[str, str, str], str] = {
     ("corners", "two_level", "thin"): _SLIVERS,
     ("layered", "two_level", "thin"): _SLIVERS,
-    ("coacd", "nist_board", "pairs"): _SLACK,
     ("coacd", "two_level", "pairs"): (
         "issue 13 item 3: a cable through the L-shaped tunnel is refused, 'the cable jumps from "
         "vertex 9 to the non-adjacent vertex 26 between' one point given twice"
