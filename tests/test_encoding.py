@@ -35,7 +35,7 @@ def _walk(graph, seed: int, steps: int) -> list[int]:
 def test_cable_through_a_walk_encodes_as_that_walk(nist, seed, steps):
     walk = _walk(nist.graph, seed, steps)
     config = encode(cable_through_walk(nist.graph, walk), nist.graph)
-    assert config.vertices == reduce_slack(walk)
+    assert config.vertices == reduce_slack(walk, nist.graph.junctions)
     assert nist.graph.is_walk(config.vertices)
     assert nist.graph.is_walk(config.unreduced)
 
