@@ -16,18 +16,30 @@ goes on), 2 on a usage error or an unreadable batch file. The formats are in ``d
 from __future__ import annotations
 
 import argparse
+import io
 import json
-import math
 import re
 import sys
-from collections.abc import Iterable
-from typing import Any, TextIO
+from collections.abc import Iterator
+from typing import Any, BinaryIO, TextIO
 
+from polyroute import bounded_json
 from polyroute.errors import PolyrouteError, RoutingError
 from polyroute.routing import EditPlan, plan_route
 
 #: Keys a batch case may have; ``current`` and ``goal`` are required.
 CASE_KEYS = ("current", "goal", "tunnels", "directed", "reduce_slack", "id")
+#: The outside vertex, and the largest vertex id accepted (a cell number).
+OUTSIDE, MAX_VERTEX = -1, 2**31 - 1
+#: Most vertices in one configuration (or tunnel list).
+MAX_VERTICES = 100_000
+#: Default of ``--max-cells``: most alignment cells, (len(current) + 1) * (len(goal) + 1), of a
+#: plan (the backtrace keeps about a byte a cell: 100 MB).
+MAX_CELLS = 100_000_000
+#: Longest batch line read [bytes]; a longer line is one error record.
+MAX_LINE_BYTES = 2**20
+
+_INTEGER = re.compile(r"[+-]?[0-9]{1,12}")
 
 
 def register(subparsers: Any) -> None:
@@ -56,6 +68,13 @@ def register(subparsers: Any) -> None:
         metavar="FILE",
         help="JSON Lines file of cases ('-' for stdin); writes one JSON result per line",
     )
+    parser.add_argument(
+        "--max-cells",
+        type=int,
+        default=MAX_CELLS,
+        metavar="N",
+        help=f"refuse a plan of more than N alignment cells (default {MAX_CELLS:,}: ~100 MB)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -69,9 +88,11 @@ def run(args: argparse.Namespace) -> int:
     if args.current is None or args.goal is None:
         print("polyroute plan: error: give --current and --goal, or --batch", file=sys.stderr)
         return 2
+    current, goal = parse_vertices(args.current, "--current"), parse_vertices(args.goal, "--goal")
+    check_size(current, goal, args.max_cells)
     plan = plan_route(
-        parse_vertices(args.current, "--current"),
-        parse_vertices(args.goal, "--goal"),
+        current,
+        goal,
         tunnels=parse_vertices(args.tunnels, "--tunnels"),
         directed=args.directed,
         reduce_slack=not args.keep_slack,
@@ -84,18 +105,20 @@ def run(args: argparse.Namespace) -> int:
 
 
 def parse_vertices(text: str, name: str) -> list[int]:
-    """Parse ``"-1 1 27"`` or ``"-1,1,27"`` into ints."""
+    """Parse ``"-1 1 27"`` or ``"-1,1,27"`` into ints (ASCII digits, -1 to MAX_VERTEX)."""
     out = []
     for token in re.split(r"[\s,]+", text.strip()):
         if not token:
             continue
-        try:
-            out.append(int(token))
-        except ValueError:
+        value = int(token) if _INTEGER.fullmatch(token) else token
+        if type(value) is not int or not OUTSIDE <= value <= MAX_VERTEX:
+            shown = token if len(token) <= 40 else token[:37] + "..."
             raise RoutingError(
-                f"{name}: {token!r} is not an integer; give vertices as integers separated by "
-                f"spaces or commas, -1 for the outside"
-            ) from None
+                f"{name}: {shown!r} {_why_not_vertex(value)}; separate vertices by spaces or commas"
+            )
+        out.append(int(token))
+    if len(out) > MAX_VERTICES:
+        raise RoutingError(f"{name}: {len(out):,} vertices; valid: at most {MAX_VERTICES:,}")
     return out
 
 
@@ -153,48 +176,91 @@ def format_table(plan: EditPlan) -> str:
 def _run_batch(args: argparse.Namespace) -> int:
     try:
         if args.batch == "-":
-            lines = list(sys.stdin)
+            source = getattr(sys.stdin, "buffer", sys.stdin)
+            failed = _write_batch(source, sys.stdout, keep_slack=args.keep_slack, args=args)
         else:
-            with open(args.batch, encoding="utf-8") as handle:
-                lines = handle.readlines()
-    except (OSError, UnicodeDecodeError) as exc:
+            with open(args.batch, "rb") as handle:
+                failed = _write_batch(handle, sys.stdout, keep_slack=args.keep_slack, args=args)
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
         print(f"polyroute plan: error: cannot read batch file {args.batch}: {exc}", file=sys.stderr)
         return 2
-    failed = _write_batch(lines, sys.stdout, keep_slack=args.keep_slack)
     if failed:
         print(f"polyroute plan: {failed} case(s) failed", file=sys.stderr)
     return 1 if failed else 0
 
 
-def _write_batch(lines: Iterable[str], out: TextIO, *, keep_slack: bool) -> int:
-    """Plan every non-blank line; returns the number of failed cases."""
-    failed = 0
-    for number, line in enumerate(lines, 1):
-        if not line.strip():
+def batch_lines(source: BinaryIO | TextIO) -> Iterator[tuple[int, str | None, str]]:
+    """``(number, text, problem)`` of each line of ``source``, split at line feeds only.
+
+    A bare CR stays inside its line, whether the batch comes from a file or stdin. ``text`` is
+    ``None`` and ``problem`` says why for a line longer than :data:`MAX_LINE_BYTES` (the rest
+    of it is skipped unread) or not UTF-8.
+    """
+    newline = "\n" if isinstance(source, io.TextIOBase) else b"\n"
+    number = 0
+    while True:
+        raw = source.readline(MAX_LINE_BYTES + 1)
+        if not raw:
+            return
+        number += 1
+        if len(raw) > MAX_LINE_BYTES and not raw.endswith(newline):  # type: ignore[arg-type]
+            while raw and not raw.endswith(newline):  # type: ignore[arg-type]
+                raw = source.readline(MAX_LINE_BYTES + 1)
+            yield number, None, f"the line is longer than {MAX_LINE_BYTES:,} bytes"
             continue
+        if isinstance(raw, bytes):
+            try:
+                raw = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                yield number, None, f"the line is not UTF-8 text: {exc}"
+                continue
+        yield number, raw, ""
+
+
+def _write_batch(
+    source: BinaryIO | TextIO, out: TextIO, *, keep_slack: bool, args: argparse.Namespace | None
+) -> int:
+    """Plan every non-blank line, one output line each, in order; returns the failed count."""
+    max_cells = getattr(args, "max_cells", MAX_CELLS)
+    failed = 0
+    for number, line, problem in batch_lines(source):
+        if line is not None and not line.strip():
+            continue
+        case: Any = None
         try:
-            record = {"line": number, **_batch_case(line, keep_slack=keep_slack)}
+            if line is None:
+                raise RoutingError(problem)
+            case = bounded_json.loads(line, what="case", error=RoutingError)
+            record = {
+                "line": number,
+                **_batch_case(case, keep_slack=keep_slack, max_cells=max_cells),
+            }
         except PolyrouteError as exc:
             failed += 1
-            record = {"line": number, **_peek_id(line), "error": str(exc)}
-        out.write(json.dumps(record) + "\n")
+            record = {"line": number, **_echo_id(case), "error": str(exc)}
+        except Exception as exc:  # a bug of ours: still one error line, and the batch goes on
+            failed += 1
+            record = {
+                "line": number,
+                **_echo_id(case),
+                "error": f"internal error, please report it: {type(exc).__name__}: {exc}",
+            }
+        out.write(json.dumps(record, allow_nan=False) + "\n")
     return failed
 
 
-def _peek_id(line: str) -> dict[str, Any]:
-    """``{"id": ...}`` of a case line when it has one (for error records), else ``{}``."""
-    try:
-        case = json.loads(line)
-    except json.JSONDecodeError:
+def _echo_id(case: Any) -> dict[str, Any]:
+    """``{"id": ...}`` of a parsed case when it has one that JSON can write, else ``{}``."""
+    if not isinstance(case, dict) or "id" not in case:
         return {}
-    return {"id": case["id"]} if isinstance(case, dict) and "id" in case else {}
-
-
-def _batch_case(line: str, *, keep_slack: bool) -> dict[str, Any]:
     try:
-        case = json.loads(line)
-    except json.JSONDecodeError as exc:
-        raise RoutingError(f"not valid JSON: {exc}") from None
+        json.dumps(case["id"], allow_nan=False)
+    except ValueError:  # NaN or Infinity: not JSON
+        return {}
+    return {"id": case["id"]}
+
+
+def _batch_case(case: Any, *, keep_slack: bool, max_cells: int) -> dict[str, Any]:
     if not isinstance(case, dict):
         raise RoutingError(f"a case must be a JSON object, got {type(case).__name__}")
     unknown = sorted(set(case) - set(CASE_KEYS))
@@ -203,19 +269,21 @@ def _batch_case(line: str, *, keep_slack: bool) -> dict[str, Any]:
     missing = [k for k in ("current", "goal") if k not in case]
     if missing:
         raise RoutingError(f"missing key(s) {missing}; a case needs 'current' and 'goal'")
-    for key in ("current", "goal", "tunnels"):
-        if key in case and not isinstance(case[key], list):
-            raise RoutingError(f"{key!r} must be a JSON array of integers")
-        for value in case.get(key, ()):
-            if isinstance(value, float) and not math.isfinite(value):
-                raise RoutingError(f"{key!r} contains {value}; entries must be integers")
+    if "id" in case and not _echo_id(case):
+        raise RoutingError("'id' holds NaN or Infinity, which JSON cannot carry; valid: any JSON")
+    sequences = {
+        key: check_vertices(case[key], repr(key))
+        for key in ("current", "goal", "tunnels")
+        if key in case
+    }
     for key in ("directed", "reduce_slack"):
         if key in case and not isinstance(case[key], bool):
-            raise RoutingError(f"{key!r} must be true or false")
+            raise RoutingError(f"{key!r} must be true or false, got {_shown(case[key])}")
+    check_size(sequences["current"], sequences["goal"], max_cells)
     plan = plan_route(
-        case["current"],
-        case["goal"],
-        tunnels=case.get("tunnels", ()),
+        sequences["current"],
+        sequences["goal"],
+        tunnels=sequences.get("tunnels", ()),
         directed=case.get("directed", False),
         reduce_slack=case.get("reduce_slack", not keep_slack),
     )
@@ -223,3 +291,39 @@ def _batch_case(line: str, *, keep_slack: bool) -> dict[str, Any]:
     if "id" in case:
         result = {"id": case["id"], **result}
     return result
+
+
+def check_vertices(values: Any, name: str) -> list[int]:
+    """A JSON array of vertex ids: integers (no floats, no booleans) from -1 to MAX_VERTEX."""
+    if not isinstance(values, list):
+        raise RoutingError(f"{name} must be a JSON array of integers, got {_shown(values)}")
+    if len(values) > MAX_VERTICES:
+        raise RoutingError(
+            f"{name} has {len(values):,} entries; valid: at most {MAX_VERTICES:,} vertices"
+        )
+    for k, value in enumerate(values):
+        if type(value) is not int or not OUTSIDE <= value <= MAX_VERTEX:
+            raise RoutingError(f"{name}[{k}] = {_shown(value)} {_why_not_vertex(value)}")
+    return values
+
+
+def check_size(current: list[int], goal: list[int], max_cells: int) -> None:
+    """Refuse a plan whose alignment table would exceed ``max_cells`` entries (its memory)."""
+    cells = (len(current) + 1) * (len(goal) + 1)
+    if cells > max_cells:
+        raise RoutingError(
+            f"a {len(current)} x {len(goal)} plan needs {cells:,} alignment cells (about a byte "
+            f"each), over the limit of {max_cells:,}; raise it with --max-cells"
+        )
+
+
+def _why_not_vertex(value: Any) -> str:
+    valid = f"valid: integers from -1 (outside) to {MAX_VERTEX:,}"
+    if type(value) is not int:
+        return f"is not an integer (no floats, no booleans); {valid}"
+    return f"is {'below -1' if value < OUTSIDE else 'above the largest vertex id'}; {valid}"
+
+
+def _shown(value: Any) -> str:
+    text = json.dumps(value) if not isinstance(value, float) else repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
