@@ -25,6 +25,10 @@ if TYPE_CHECKING:
 
 #: A junction's point keeps at least this far from every fixture piece [m].
 FREE_MARGIN_M = 1e-5
+#: A cell reaching less deep than this into a fixture piece counts as fixture-free [m]: mesh
+#: backends leave overlaps of a few microns along slanted fixture faces, far below the
+#: perception tolerance, while a fixture held by a cell (a ``corners`` wedge) reaches centimetres.
+OVERLAP_DEPTH_M = 1e-4
 
 
 def junction_table(graph: SpatialGraph, *, tol: Tolerances = TOL) -> JunctionTable:
@@ -32,7 +36,7 @@ def junction_table(graph: SpatialGraph, *, tol: Tolerances = TOL) -> JunctionTab
     points = _candidate_points(graph.cells, tol.merge_m)
     members = _members(graph.cells, points, tol.plane_m)
     free_point = graph.fixture_distance_m(points) > FREE_MARGIN_M
-    overlapping = _cells_overlapping_fixtures(graph, members, tol.plane_m)
+    overlapping = _cells_overlapping_fixtures(graph, members, OVERLAP_DEPTH_M)
     found: dict[tuple[int, ...], np.ndarray] = {}
     groups: dict[tuple[int, ...], list[int]] = {}
     for k, cells in enumerate(members):
