@@ -46,8 +46,9 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, positional: bool = T
     parser.add_argument(
         "--backend",
         choices=BACKENDS,
-        default="corners",
-        help="decomposition backend (default: corners)",
+        default="auto",
+        help="decomposition backend (default: auto: corners, or coacd when a fixture leans "
+        "or has slanted faces)",
     )
     parser.add_argument("--no-cache", action="store_true", help="ignore the decomposition cache")
     parser.add_argument(

@@ -86,8 +86,9 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--backend",
         choices=BACKENDS,
-        default="corners",
-        help="decomposition backend (default: corners)",
+        default="auto",
+        help="decomposition backend (default: auto: corners, or coacd when a fixture leans "
+        "or has slanted faces)",
     )
     parser.add_argument("--cache-dir", type=Path, default=None, help="decomposition cache folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")

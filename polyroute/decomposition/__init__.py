@@ -37,8 +37,10 @@ __all__ = [
     "free_space_mesh",
 ]
 
-Backend = Literal["corners", "layered", "coacd"]
-BACKENDS: tuple[str, ...] = ("corners", "layered", "coacd")
+Backend = Literal["auto", "corners", "layered", "coacd"]
+BACKENDS: tuple[str, ...] = ("auto", "corners", "layered", "coacd")
+#: A fixture face whose normal is this close to horizontal or vertical counts as either.
+_AXIS_TOL = 1e-6
 
 
 def free_space_mesh(scene: WorkCell) -> trimesh.Trimesh:
@@ -57,7 +59,7 @@ def free_space_mesh(scene: WorkCell) -> trimesh.Trimesh:
 def decompose(
     scene: WorkCell,
     *,
-    backend: Backend = "corners",
+    backend: Backend = "auto",
     options: object | None = None,
     pieces: PieceOptions | None = None,
     cache: bool = True,
@@ -68,9 +70,10 @@ def decompose(
 
     Args:
         scene: the work cell.
-        backend: ``"corners"`` (paper-scale cells with the fixtures at their corners, the
-            default), ``"layered"`` (exact convex columns for 2.5-D boards) or ``"coacd"``
-            (CoACD on the free-space mesh, refined until no cell straddles a fixture).
+        backend: ``"corners"`` (paper-scale cells with the fixtures at their corners),
+            ``"layered"`` (exact convex columns for 2.5-D boards), ``"coacd"`` (CoACD on the
+            free-space mesh, refined until no cell straddles a fixture), or ``"auto"`` (the
+            default: :func:`auto_backend`).
         options: the backend's options dataclass (``LayeredOptions`` or ``CoacdOptions``);
             ``None`` for its defaults.
         pieces: how mesh fixtures are split into convex pieces (``None``: defaults).
@@ -84,6 +87,8 @@ def decompose(
     Raises:
         DecompositionError: unknown backend, wrong options type, or a backend failure.
     """
+    if backend == "auto":
+        backend = auto_backend(scene)
     run, version, options = _backend(backend, options)
     pieces = pieces or PieceOptions()
     key_options = {"backend": dataclasses.asdict(options), "pieces": dataclasses.asdict(pieces)}
@@ -108,6 +113,22 @@ def decompose(
             _cache.save(entry, board_frame)
         progress("decomposition", 1.0)
     return _to_world(board_frame, scene.T_world_board)
+
+
+def auto_backend(scene: WorkCell) -> str:
+    """``"corners"`` when every fixture is vertical-sided, else ``"coacd"``.
+
+    A fixture is vertical-sided when each face of its mesh is horizontal or vertical: then its
+    convex pieces are vertical prisms, which ``corners`` and ``layered`` cut exactly. A leaning
+    or slanted fixture (a tilted loop, a chamfer) needs ``coacd``, which decomposes the free
+    space under it exactly (``corners`` and ``layered`` refuse a scene whose prisms would drop
+    more than a stated fraction of free space).
+    """
+    for fixture in scene.fixtures:
+        normals_z = np.abs(np.asarray(fixture.mesh_board.face_normals)[:, 2])
+        if np.any((normals_z > _AXIS_TOL) & (normals_z < 1 - _AXIS_TOL)):
+            return "coacd"
+    return "corners"
 
 
 def _backend(backend: str, options: object | None):  # noqa: ANN202 - internal dispatch

@@ -44,6 +44,7 @@ from polyroute.decomposition.layered import (
     _hertel_mehlhorn,
     _prism,
     _regions,
+    refuse_prism_loss,
 )
 from polyroute.errors import DecompositionError
 from polyroute.progress import ProgressCallback, no_progress
@@ -70,6 +71,9 @@ class CornersOptions:
         min_interval_m: free gaps thinner than this are dropped in the exact area [m].
         approx_grid_m: grid to which footprints of non-prism pieces are snapped outward [m].
         max_rounds: rounds of moving obstacles to the exact area before giving up.
+        max_prism_loss_fraction: the free space the prisms of non-vertical pieces may drop,
+            as a fraction of the work volume; beyond it the scene is refused (a leaning or
+            overhanging fixture: use the ``coacd`` backend).
     """
 
     auto_tunnels: bool = True
@@ -79,6 +83,7 @@ class CornersOptions:
     min_interval_m: float = 1e-4
     approx_grid_m: float = 2e-4
     max_rounds: int = 64
+    max_prism_loss_fraction: float = 1e-3
 
 
 def decompose_corners(
@@ -100,6 +105,7 @@ def decompose_corners(
     half_x, half_y = scene.board_size_m[0] / 2, scene.board_size_m[1] / 2
     board = box(-half_x, -half_y, half_x, half_y)
     footprints, prism_loss = _footprints(pieces, height, options.approx_grid_m)
+    refuse_prism_loss(scene, prism_loss, options.max_prism_loss_fraction, "corners")
     standing = _standing(footprints, options.floor_tol_m)
     covered = shapely.union_all(
         [f.polygon for f, s in zip(footprints, standing, strict=True) if not s]
@@ -172,7 +178,7 @@ def decompose_corners(
         "obstacles_exact": len(exact),
         "rounds": rounds,
         "cells_hold_fixtures": True,
-        "prism_approximation_m3": prism_loss,
+        "prism_approximation_m3": float(sum(prism_loss.values())),
         "dropped_thin_gaps_m3": dropped_m3,
     }
     return cells, report

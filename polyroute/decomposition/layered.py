@@ -53,12 +53,16 @@ class LayeredOptions:
         merge_convex: merge triangles into convex polygons (off: one prism per triangle).
         approx_grid_m: grid to which footprints of non-prism pieces (CoACD hulls of mesh
             fixtures) are snapped outward [m].
+        max_prism_loss_fraction: the free space the prisms of non-vertical pieces may drop,
+            as a fraction of the work volume; beyond it the scene is refused (a leaning or
+            overhanging fixture: use the ``coacd`` backend).
     """
 
     auto_tunnels: bool = True
     min_interval_m: float = 1e-4
     merge_convex: bool = True
     approx_grid_m: float = 2e-4
+    max_prism_loss_fraction: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -85,6 +89,7 @@ def decompose_layered(
     half_x, half_y = scene.board_size_m[0] / 2, scene.board_size_m[1] / 2
     board = box(-half_x, -half_y, half_x, half_y)
     footprints, prism_loss = _footprints(pieces, height, options.approx_grid_m)
+    refuse_prism_loss(scene, prism_loss, options.max_prism_loss_fraction, "layered")
     progress("layered: arrangement", 0.1)
     regions, dropped_m3 = _regions(board, footprints, height, options.min_interval_m)
     progress("layered: convex partition", 0.4)
@@ -108,24 +113,49 @@ def decompose_layered(
         "tunnel_cells": sum(c.is_tunnel for c in cells),
         "tunnel_mixed_cells": flag_report["tunnel_mixed_cells"],
         "tunnel_flags_changed": flag_report["tunnel_flags_changed"],
-        "prism_approximation_m3": prism_loss,
+        "prism_approximation_m3": float(sum(prism_loss.values())),
         "dropped_thin_gaps_m3": dropped_m3,
     }
     return cells, report
 
 
+def refuse_prism_loss(
+    scene: WorkCell, loss_by_fixture_m3: dict[str, float], max_fraction: float, backend: str
+) -> None:
+    """Refuse a scene whose non-vertical pieces would drop too much free space as prisms.
+
+    Raises:
+        DecompositionError: the loss exceeds ``max_fraction`` of the work volume; names the
+            fixtures that lose most and what to do.
+    """
+    total_m3 = sum(loss_by_fixture_m3.values())
+    work_m3 = scene.board_size_m[0] * scene.board_size_m[1] * scene.work_height_m
+    if total_m3 <= max_fraction * work_m3:
+        return
+    worst = sorted(loss_by_fixture_m3.items(), key=lambda item: -item[1])[:3]
+    names = ", ".join(f"{name!r} ({loss * 1e6:.1f} cm^3)" for name, loss in worst)
+    raise DecompositionError(
+        f"the {backend!r} backend cuts free space into vertical prisms, but fixtures of scene "
+        f"{scene.name!r} lean or overhang: as prisms they would drop {total_m3 * 1e6:.1f} cm^3 "
+        f"of free space ({100 * total_m3 / work_m3:.2f}% of the work volume, limit "
+        f"{100 * max_fraction:.2f}%), most beside {names}. Use the 'coacd' backend "
+        f"(--backend coacd), which decomposes the free space under them exactly, or raise "
+        f"max_prism_loss_fraction in the {backend} backend's options to accept the loss"
+    )
+
+
 def _footprints(
     pieces: tuple[tuple[str, ConvexCell], ...], height: float, approx_grid_m: float
-) -> tuple[list[_Footprint], float]:
-    """Footprint prisms of the pieces and the free volume they remove beyond the pieces.
+) -> tuple[list[_Footprint], dict[str, float]]:
+    """Footprint prisms of the pieces and, per fixture, the free volume they remove beyond it.
 
     Pieces that are vertical prisms are kept exactly (corners snapped to 1 nm). Other pieces are
     grown by half a grid step, snapped outward to ``approx_grid_m`` in xy and z, so that the
     near-coincident edges of neighbouring CoACD hulls do not cut slivers out of free space.
     """
     footprints: list[_Footprint] = []
-    loss = 0.0
-    for _, piece in pieces:
+    loss: dict[str, float] = defaultdict(float)
+    for name, piece in pieces:
         z_lo = max(float(piece.vertices_m[:, 2].min()), 0.0)
         z_hi = min(float(piece.vertices_m[:, 2].max()), height)
         hull = MultiPoint(piece.vertices_m[:, :2]).convex_hull
@@ -141,9 +171,9 @@ def _footprints(
         if not isinstance(snapped, Polygon) or snapped.area <= 0:
             continue
         z_lo, z_hi = round(float(z_lo), 12), round(float(z_hi), 12)
-        loss += max(snapped.area * (z_hi - z_lo) - piece.volume_m3, 0.0)
+        loss[name] += max(snapped.area * (z_hi - z_lo) - piece.volume_m3, 0.0)
         footprints.append(_Footprint(shapely.normalize(snapped), z_lo, z_hi, piece.is_tunnel))
-    return footprints, float(loss)
+    return footprints, dict(loss)
 
 
 def _regions(

@@ -48,7 +48,7 @@ class StudyOptions:
     cable: CableParams = field(default_factory=CableParams)
     sim: SimOptions = field(default_factory=SimOptions)
     hold_fixed_points: bool = False
-    backend: str = "corners"
+    backend: str = "auto"
     cache_dir: str | None = None
     engine: str = "mujoco"
 
