@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from polyroute.errors import RoutingError
 from polyroute.lazy import lazy_module
 from polyroute.routing.cost import Problem, outside_matches
 from polyroute.sequences import OUTSIDE
@@ -326,7 +327,7 @@ def compiled_plan(
     """
     compiled = _compiled()
     n, m = len(current), len(goal)
-    data = np.array([*current, *goal, *remove, *insert], dtype=np.int64)
+    data = _int64([*current, *goal, *remove, *insert])
     dirs, out = _general_buffers(n, m, backtrace)
     cost, rev, start = compiled.solve(data, n, m, directed, backtrace, dirs, out)
     del dirs
@@ -354,7 +355,7 @@ def compiled_tunnel_plan(
     """
     compiled = _compiled()
     n, m = len(current), len(goal)
-    data = np.array([*current, *goal, *_sorted_tunnels(tunnels)], dtype=np.int64)
+    data = _int64([*current, *goal, *_sorted_tunnels(tunnels)])
     rows = compiled.tunnel_choice_rows(n, m, backtrace)
     scratch = _scratch(rows * m)
     out = _out_rows(n, m, backtrace)
@@ -363,6 +364,18 @@ def compiled_tunnel_plan(
     )
     del scratch
     return cost, bool(rev), _backtrace(current, goal, rev, out[start:], backtrace, record)
+
+
+def _int64(values: list[int]) -> np.ndarray:
+    """``values`` as the int64 array the kernels read; a vertex beyond int64 is an error."""
+    try:
+        return np.array(values, dtype=np.int64)
+    except OverflowError:
+        bits = max(int(v).bit_length() for v in values)
+        raise RoutingError(
+            f"a vertex of {bits} bits does not fit in 64 bits; valid vertices are -1 (outside) "
+            f"and cell numbers 0, 1, 2, ..."
+        ) from None
 
 
 #: :mod:`polyroute.routing.compiled`, imported (with numba) on the first call.
@@ -438,7 +451,7 @@ def compiled_unit_plan(
     """:func:`compiled_tunnel_plan` for unit costs, by the compiled bit-parallel kernel."""
     compiled = _compiled()
     n, m = len(current), len(goal)
-    data = np.array([*current, *goal], dtype=np.int64)
+    data = _int64([*current, *goal])
     scratch = _scratch(compiled.unit_scratch_bytes(n, m, backtrace))
     out = _out_rows(n, m, backtrace)
     cost, rev, start = compiled.solve_unit(
