@@ -75,12 +75,12 @@ def validate_points(points: object, *, name: str = "cable") -> np.ndarray:
     """Check that ``points`` is a finite (N, 3) array of numbers, 2 <= N <= MAX_POINTS.
 
     Booleans, strings, complex numbers and objects are refused, as are numbers too large for
-    a float. Returns the points as a float64 array.
+    a float. Returns the points as a C-contiguous float64 array (no copy if they are one).
     """
     if isinstance(points, np.ndarray):
         _check_shape(points.shape, name)
         _check_dtype(points.dtype, name)
-        array = points.astype(float, copy=False)
+        array = np.ascontiguousarray(points, dtype=float)
     else:
         try:
             raw = np.asarray(points)
@@ -92,7 +92,7 @@ def validate_points(points: object, *, name: str = "cable") -> np.ndarray:
         _check_dtype(raw.dtype, name)
         if raw.dtype.kind != "b" and _holds_bool(points):
             raise EncodingError(f"{name}: a coordinate is a boolean; valid: numbers in metres")
-        array = raw.astype(float)
+        array = np.ascontiguousarray(raw, dtype=float)
     finite = np.isfinite(array).all(axis=1)
     if not finite.all():
         k = int(np.argmin(finite))

@@ -249,6 +249,7 @@ def _plain_points(points: object) -> bool:
         and points.dtype == _FLOAT64
         and points.strides == (24, 8)
         and points.ndim == 2
+        and points.shape[1] == 3
         and 2 <= points.shape[0] <= MAX_POINTS
     )
 
