@@ -1,11 +1,13 @@
 """Encoding time for 100, 1,000 and 10,000 points, per path, and the closed-loop next_action.
 
-Run: ``python benchmarks/bench_encoding.py`` (about a minute). With ``--baseline DIR`` (a
+Run: ``python benchmarks/bench_encoding.py`` (about a minute; ``--backend layered`` or
+``coacd`` for another decomposition than ``corners``). With ``--baseline DIR`` (a
 directory holding another checkout's ``polyroute`` package, e.g. from
 ``git archive <commit> polyroute | tar -x -C DIR``) that version is timed in the same run,
 interleaved call by call with ours, on its own decomposition of the same scene, and its
-configurations are checked to be the same as ours. Both checkouts' numba kernels are then
-compiled in one child process with an empty cache (about a minute more; see
+configurations are checked to be the same as ours (where our graph has junctions, the baseline
+may reduce less slack: the table then says so). Both checkouts' numba kernels are then compiled
+in one child process with an empty cache (about a minute more; see
 ``baseline.compile_both_here``).
 
 Cables are random walks through the bundled board's graph realised as polylines, resampled to
@@ -57,13 +59,13 @@ def load(directory: str | None) -> SimpleNamespace:
     return load_checkout(directory, MODULES)
 
 
-def setup(pkg: SimpleNamespace, cache_dir: str) -> SimpleNamespace:
+def setup(pkg: SimpleNamespace, cache_dir: str, backend: str) -> SimpleNamespace:
     """Scene, graph (with its grid and fcl locators built) and cables for one package."""
     # the scene file of our checkout (a baseline package has no meshes/ folder beside it)
     path = str(importlib.import_module("polyroute.scene").resolve_scene_path("nist_board"))
     with active(pkg):
         scene = pkg.scene.load_scene(path)
-        decomposition = pkg.decomposition.decompose(scene, cache_dir=cache_dir)
+        decomposition = pkg.decomposition.decompose(scene, backend=backend, cache_dir=cache_dir)
         graph = pkg.graph.build_graph(decomposition, scene)
         for method in ("grid", "fcl"):
             pkg.locate.locator_for(graph, method)  # built once per graph, outside the timings
@@ -101,7 +103,11 @@ def encoding_table(ours: SimpleNamespace, before: SimpleNamespace | None) -> Non
         ours.graph, cables.random_cable_walk(ours.graph, rng, min_cells=12)
     )
     length = float(np.linalg.norm(np.diff(polyline, axis=0), axis=1).sum())
-    print(f"scene    : nist_board, {len(ours.graph.cells)} cells; cable {length:.3f} m")
+    junctions = len(getattr(ours.graph, "junctions", None) or ())
+    print(
+        f"scene    : nist_board, {len(ours.graph.cells)} cells, {junctions} junctions; "
+        f"cable {length:.3f} m"
+    )
     print()
     head = f"{'points':>7} {'compiled':>9} {'steps':>9} {'fcl':>9} {'steps/c':>8} {'fcl/c':>7}"
     if before is not None:
@@ -129,8 +135,13 @@ def encoding_table(ours: SimpleNamespace, before: SimpleNamespace | None) -> Non
             ours_v = fns["compiled"]().vertices
             with active(before.pkg):
                 theirs = fns["before"]().vertices
-            if theirs != ours_v:
+            if theirs != ours_v and not junctions:
                 raise SystemExit(f"{n} points: the baseline encodes the cable differently")
+            if theirs != ours_v:
+                print(
+                    f"        ({n} points: the baseline reduces {len(theirs)} elements to ours "
+                    f"{len(ours_v)})"
+                )
         repeats = 30 if n <= 1000 else 6
         t = {k: statistics.median(v) * 1e3 for k, v in interleaved(fns, repeats, before).items()}
         row = (
@@ -222,6 +233,7 @@ def next_action_row(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", metavar="DIR", help="time this checkout's encoder too")
+    parser.add_argument("--backend", default="corners", help="decomposition backend")
     args = parser.parse_args()
     if args.baseline:
         compile_both_here()  # the two checkouts' kernels, compiled in one process
@@ -229,8 +241,8 @@ def main() -> None:
     ours_pkg = load(None)
     before_pkg = load(args.baseline) if args.baseline else None
     with tempfile.TemporaryDirectory() as tmp:
-        ours = setup(ours_pkg, tmp)
-        before = setup(before_pkg, tmp + "/before") if before_pkg else None
+        ours = setup(ours_pkg, tmp, args.backend)
+        before = setup(before_pkg, tmp + "/before", args.backend) if before_pkg else None
     print(f"host     : sum(range(1000)) takes {host_speed_us():.1f} us in this process")
     encoding_table(ours, before)
     next_action_table(ours, before)

@@ -140,11 +140,11 @@ def reduce_slack_with_origin(
         the first element merged into ``reduced[k]``; element ``k`` spans collapsed indices
         ``first_index[k] .. first_index[k + 1] - 1``.
     """
-    table = junctions or NO_JUNCTIONS
+    if not junctions:
+        return _palindromes(sequence)
     collapsed = collapse_repeats(sequence)
-    reduced, origin = _reduce_pass(collapsed, range(len(collapsed)), table, detours=False)
-    if table:
-        reduced, origin = _reduce_pass(reduced, origin, table, detours=True)
+    reduced, origin = _reduce_pass(collapsed, range(len(collapsed)), junctions, detours=False)
+    reduced, origin = _reduce_pass(reduced, origin, junctions, detours=True)
     return tuple(reduced), tuple(origin)
 
 
@@ -155,16 +155,44 @@ def reduce_slack(
     return reduce_slack_with_origin(sequence, junctions)[0]
 
 
+def _palindromes(sequence: Sequence[int]) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """The loop pass where the only junctions are the pairs of cells: ``x y x -> x``.
+
+    :func:`_reduce_pass` without junctions, spelled out (moves reduce many sequences).
+    """
+    stack: list[int] = []
+    first: list[int] = []
+    for index, vertex in enumerate(collapse_repeats(sequence)):
+        if len(stack) >= 2 and stack[-2] == vertex:
+            stack.pop()  # the excursion goes, the vertex merges with the element before it
+            first.pop()
+        elif not stack or stack[-1] != vertex:
+            stack.append(vertex)
+            first.append(index)
+    return tuple(stack), tuple(first)
+
+
 def _reduce_pass(
     sequence: Sequence[int], origin: Sequence[int], table: JunctionTable, *, detours: bool
 ) -> tuple[list[int], list[int]]:
     """One stack pass of :func:`reduce_slack_with_origin` (loops, or loops and detours)."""
+    get = table.masks.get
     stack: list[int] = []
     first: list[int] = []
     for vertex, index in zip(sequence, origin, strict=True):
         while True:
-            if stack and stack[-1] == vertex:
-                break  # a repeat merges with the element before it
+            if len(stack) < 2 or (
+                # the common case, first: the last three cells are distinct and in no junction
+                stack[-2] != vertex
+                and stack[-1] != vertex
+                and not get(vertex, 0) & get(stack[-1], 0) & get(stack[-2], 0)
+            ):
+                if not stack or stack[-1] != vertex:  # a repeat merges with the one before
+                    stack.append(vertex)
+                    first.append(index)
+                break
+            if stack[-1] == vertex:
+                break
             start = _reducible_start(stack, vertex, table, detours)
             if start < 0:
                 stack.append(vertex)

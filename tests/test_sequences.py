@@ -40,6 +40,7 @@ def table(junctions, edges) -> JunctionTable:
 #: three cells round an edge (each pair shares a face), and four round an edge (a ring)
 TRIANGLE = table([(24, 28, 32)], [(24, 28), (24, 32), (28, 32)])
 RING = table([(1, 2, 3, 4)], [(1, 2), (2, 4), (4, 3), (3, 1)])
+FAR = table([(100, 101, 102)], [(100, 101)])
 
 
 # --- an independent reference: the rule applied literally to the whole word -------------------
@@ -129,6 +130,7 @@ def test_without_junctions_the_rule_is_x_y_x_to_x(sequence):
     expected = palindromes_only(sequence)
     assert reduce_slack(sequence) == expected
     assert reduce_slack(sequence, JunctionTable()) == expected
+    assert reduce_slack(sequence, FAR) == expected  # the general pass, no junction in reach
     assert reduce_slack(sequence, RING) == reference(sequence, [frozenset({1, 2, 3, 4})], _ring)
 
 
