@@ -18,18 +18,25 @@ import trimesh
 
 from polyroute import primitives
 from polyroute.errors import SceneError, SceneNotFoundError
+from polyroute.scene_meshes import MESH_SUFFIXES, file_size, os_reason, read_mesh
+from polyroute.scene_schema import DEFAULT_LIMITS, SceneLimits, check_scene
 from polyroute.transforms import pose_matrix
 
 #: Environment variable naming extra folders of bundled-style scenes (``os.pathsep``-separated).
 SCENES_ENV = "POLYROUTE_SCENES"
-MESH_SUFFIXES = (".stl", ".obj", ".glb", ".gltf", ".ply", ".off")
 
-_TOP_KEYS = {"name", "description", "board", "work_volume", "robot", "cable", "fixtures"}
-_BOARD_KEYS = {"size_m", "thickness_m", "position_m", "rpy_rad"}
-_VOLUME_KEYS = {"height_m"}
-_ROBOT_KEYS = {"base_position_m", "base_rpy_rad"}
-_CABLE_KEYS = {"radius_m", "length_m"}
-_FIXTURE_COMMON = {"name", "type", "position_m", "rpy_rad", "tunnel"}
+__all__ = [
+    "MESH_SUFFIXES",
+    "Fixture",
+    "SceneLimits",
+    "WorkCell",
+    "available_scenes",
+    "bundled_scenes_dirs",
+    "load_scene",
+    "resolve_scene_path",
+    "scene_from_dict",
+    "validate_scene",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,87 +162,92 @@ def available_scenes() -> list[str]:
 
 
 def resolve_scene_path(path_or_name: str | os.PathLike[str]) -> Path:
-    """The TOML file for a path (file or folder) or a bundled scene name."""
-    candidate = Path(path_or_name)
-    if candidate.is_file():
-        return candidate
-    if candidate.is_dir() and (candidate / "scene.toml").is_file():
-        return candidate / "scene.toml"
-    for folder in bundled_scenes_dirs():
-        toml_path = folder / str(path_or_name) / "scene.toml"
-        if toml_path.is_file():
-            return toml_path
+    """The TOML file for a path (file or folder) or a bundled scene name.
+
+    Raises:
+        SceneNotFoundError: no such file, folder or bundled name.
+        SceneError: the OS refuses the path (too long, no permission, a NUL byte).
+    """
+    try:
+        candidate = Path(path_or_name)
+        if candidate.is_file():
+            return candidate
+        if candidate.is_dir() and (candidate / "scene.toml").is_file():
+            return candidate / "scene.toml"
+        for folder in bundled_scenes_dirs():
+            toml_path = folder / str(path_or_name) / "scene.toml"
+            if toml_path.is_file():
+                return toml_path
+    except (OSError, ValueError) as exc:
+        reason = os_reason(exc) if isinstance(exc, OSError) else f"is not a valid path: {exc}"
+        raise SceneError(f"scene {str(path_or_name)!r} {reason}") from None
     raise SceneNotFoundError("scene", str(path_or_name), available_scenes())
 
 
-def load_scene(path_or_name: str | os.PathLike[str]) -> WorkCell:
+def load_scene(
+    path_or_name: str | os.PathLike[str], *, limits: SceneLimits | None = None
+) -> WorkCell:
     """Read a work cell from a TOML file, a folder holding ``scene.toml``, or a bundled name.
 
+    Args:
+        path_or_name: the file, its folder, or a bundled scene name.
+        limits: the size and count budgets (``None``: :class:`SceneLimits` defaults).
+
     Raises:
-        SceneError: the file is malformed, has unknown keys, names missing or broken meshes, or
-            places fixtures outside the work volume or inside each other.
+        SceneError: the file is malformed, has unknown keys or values of the wrong type or
+            range, names missing or broken meshes, exceeds a budget of ``limits``, or places
+            fixtures outside the work volume or inside each other.
     """
+    limits = limits or DEFAULT_LIMITS
     path = resolve_scene_path(path_or_name)
+    size = file_size(path, "scene file")
+    if size > limits.max_scene_file_bytes:
+        raise SceneError(
+            f"{path}: {size:,} bytes, over the budget for a scene file; "
+            f"{limits.raise_hint('max_scene_file_bytes')}"
+        )
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise SceneError(f"scene file {str(path)!r} {os_reason(exc)}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise SceneError(f"{path}: not valid TOML: {exc}") from exc
-    return scene_from_dict(data, source=path)
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise SceneError(f"{path}: not valid TOML: arrays or tables nested too deeply") from None
+    return scene_from_dict(data, source=path, limits=limits)
 
 
-def scene_from_dict(data: dict[str, Any], *, source: Path | None = None) -> WorkCell:
-    """Build a :class:`WorkCell` from the parsed TOML mapping (see ``docs/scene.md``)."""
+def scene_from_dict(
+    data: dict[str, Any], *, source: Path | None = None, limits: SceneLimits | None = None
+) -> WorkCell:
+    """Build a :class:`WorkCell` from the parsed TOML mapping (see ``docs/scene.md``).
+
+    Every value is checked by :func:`polyroute.scene_schema.check_scene` before any geometry
+    is built.
+    """
+    limits = limits or DEFAULT_LIMITS
     where = str(source) if source else "scene"
-    _check_keys(data, _TOP_KEYS, where)
-    board = _table(data, "board", where, required=True)
-    _check_keys(board, _BOARD_KEYS, f"{where} [board]")
-    size = _vector(board, "size_m", 2, f"{where} [board]", required=True, positive=True)
-    thickness = _number(board, "thickness_m", f"{where} [board]", default=0.01, positive=True)
-    T_world_board = pose_matrix(
-        _vector(board, "position_m", 3, f"{where} [board]", default=(0.0, 0.0, 0.0)),
-        _vector(board, "rpy_rad", 3, f"{where} [board]", default=(0.0, 0.0, 0.0)),
-    )
-    volume = _table(data, "work_volume", where)
-    _check_keys(volume, _VOLUME_KEYS, f"{where} [work_volume]")
-    height = _number(volume, "height_m", f"{where} [work_volume]", default=0.1, positive=True)
-    robot = _table(data, "robot", where)
-    _check_keys(robot, _ROBOT_KEYS, f"{where} [robot]")
-    base_default = (0.0, -0.30, 0.0)
-    T_board_base = pose_matrix(
-        _vector(robot, "base_position_m", 3, f"{where} [robot]", default=base_default),
-        _vector(robot, "base_rpy_rad", 3, f"{where} [robot]", default=(0.0, 0.0, 0.0)),
-    )
-    cable = _table(data, "cable", where)
-    _check_keys(cable, _CABLE_KEYS, f"{where} [cable]")
-    radius = _number(cable, "radius_m", f"{where} [cable]", default=0.003, positive=True)
-    length = _number(cable, "length_m", f"{where} [cable]", default=0.4, positive=True)
-
-    raw_fixtures = data.get("fixtures", [])
-    if not isinstance(raw_fixtures, list):
-        raise SceneError(f"{where}: 'fixtures' must be an array of tables ([[fixtures]])")
+    spec = check_scene(data, where, limits)
+    board, robot, cable = spec["board"], spec["robot"], spec["cable"]
+    T_world_board = pose_matrix(board["position_m"], board["rpy_rad"])
+    T_board_base = pose_matrix(robot["base_position_m"], robot["base_rpy_rad"])
     folder = source.parent if source else Path.cwd()
     fixtures = tuple(
-        _fixture(raw, index, folder, f"{where} fixture #{index + 1}")
-        for index, raw in enumerate(raw_fixtures)
+        _fixture(raw, folder, f"{where} fixture #{index + 1} ({raw['name']})", limits)
+        for index, raw in enumerate(spec["fixtures"])
     )
-    names = [f.name for f in fixtures]
-    duplicates = sorted({n for n in names if names.count(n) > 1})
-    if duplicates:
-        raise SceneError(
-            f"{where}: fixture names must be unique; repeated: {', '.join(duplicates)}"
-        )
     scene = WorkCell(
-        name=str(data.get("name", source.parent.name if source else "scene")),
-        board_size_m=(float(size[0]), float(size[1])),
-        board_thickness_m=thickness,
-        work_height_m=height,
+        name=spec["name"] or (source.parent.name if source else "scene"),
+        board_size_m=board["size_m"],
+        board_thickness_m=board["thickness_m"],
+        work_height_m=spec["work_volume"]["height_m"],
         fixtures=fixtures,
         T_world_board=T_world_board,
         T_world_base=T_world_board @ T_board_base,
-        cable_radius_m=radius,
-        cable_length_m=length,
+        cable_radius_m=cable["radius_m"],
+        cable_length_m=cable["length_m"],
         source=source,
-        description=str(data.get("description", "")),
+        description=spec["description"] or "",
     )
     validate_scene(scene)
     return scene
@@ -276,159 +288,32 @@ def _bounds_overlap(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.all(a[0] < b[1]) and np.all(b[0] < a[1]))
 
 
-def _fixture(raw: Any, index: int, folder: Path, where: str) -> Fixture:
-    if not isinstance(raw, dict):
-        raise SceneError(f"{where}: each [[fixtures]] entry must be a table")
-    kind = raw.get("type")
-    if kind not in primitives.FIXTURE_TYPES:
-        raise SceneError(
-            f"{where}: type {kind!r} is not a fixture type; valid types: "
-            f"{', '.join(primitives.FIXTURE_TYPES)}"
-        )
-    where = f"{where} ({raw.get('name', kind)})"
-    allowed = _FIXTURE_COMMON | set(primitives.FIXTURE_TYPES[kind])
-    _check_keys(raw, allowed, where)
-    name = str(raw.get("name", f"{kind}_{index + 1}"))
-    params = {
-        key: _param(raw, key, where, default)
-        for key, default in primitives.FIXTURE_TYPES[kind].items()
-    }
+def _fixture(spec: dict[str, Any], folder: Path, where: str, limits: SceneLimits) -> Fixture:
+    """The fixture of one checked ``[[fixtures]]`` entry (see :func:`check_fixture`)."""
+    kind, params = spec["type"], spec["params"]
     parts_local: list[trimesh.Trimesh] = []
     if kind == "mesh":
-        mesh_local = _read_mesh(folder / str(params["file"]), where, scale=float(params["scale"]))
+        mesh_local = read_mesh(folder / params["file"], where, scale=params["scale"], limits=limits)
     else:
         try:
             parts_local = primitives.build_parts(kind, params)
         except ValueError as exc:
-            raise SceneError(f"{where}: {exc}") from exc
+            raise SceneError(f"{where}: {exc}") from None
         mesh_local = parts_local[0] if len(parts_local) == 1 else primitives.union(parts_local)
-    T_board_fixture = pose_matrix(
-        _vector(raw, "position_m", 3, where, required=True),
-        _vector(raw, "rpy_rad", 3, where, default=(0.0, 0.0, 0.0)),
-    )
+        if len(mesh_local.faces) == 0 or not mesh_local.is_watertight:
+            raise SceneError(
+                f"{where}: the {kind} {params} makes no closed solid (its faces fall below the "
+                f"mesh tolerance); make it larger"
+            )
+    T_board_fixture = pose_matrix(spec["position_m"], spec["rpy_rad"])
     mesh_board = mesh_local.copy().apply_transform(T_board_fixture)
     parts_board = tuple(part.copy().apply_transform(T_board_fixture) for part in parts_local)
-    tunnel_default = kind == "bridge"
-    tunnel = raw.get("tunnel", tunnel_default)
-    if not isinstance(tunnel, bool):
-        raise SceneError(f"{where}: 'tunnel' must be true or false, got {tunnel!r}")
+    tunnel = spec["tunnel"] if spec["tunnel"] is not None else kind == "bridge"
     return Fixture(
-        name=name,
+        name=spec["name"],
         kind=kind,
         mesh_board=mesh_board,
         parts_board=parts_board,
         tunnel=tunnel,
         params=params,
     )
-
-
-def _read_mesh(path: Path, where: str, *, scale: float) -> trimesh.Trimesh:
-    if path.suffix.lower() not in MESH_SUFFIXES:
-        raise SceneError(
-            f"{where}: mesh file {path.name!r} has an unsupported type; valid: "
-            f"{', '.join(MESH_SUFFIXES)}"
-        )
-    if not path.is_file():
-        raise SceneError(f"{where}: mesh file {str(path)!r} does not exist")
-    try:
-        loaded = trimesh.load(path, force="mesh", process=True)
-    except Exception as exc:  # trimesh raises many types on malformed files
-        raise SceneError(f"{where}: cannot read mesh {str(path)!r}: {exc}") from exc
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise SceneError(f"{where}: {str(path)!r} holds no triangle mesh")
-    if not np.all(np.isfinite(loaded.vertices)):
-        raise SceneError(f"{where}: {str(path)!r} has NaN or infinite vertex coordinates")
-    if not loaded.is_watertight:
-        raise SceneError(
-            f"{where}: mesh {str(path)!r} is not watertight ({len(loaded.faces)} faces, "
-            f"open edges present); fixtures must be closed solids"
-        )
-    if loaded.volume < 0:
-        loaded.invert()
-    loaded.apply_scale(scale)
-    return loaded
-
-
-def _check_keys(table: dict[str, Any], allowed: set[str], where: str) -> None:
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise SceneError(
-            f"{where}: unknown key(s) {', '.join(unknown)}; "
-            f"valid keys: {', '.join(sorted(allowed))}"
-        )
-
-
-def _table(data: dict[str, Any], key: str, where: str, *, required: bool = False) -> dict[str, Any]:
-    value = data.get(key)
-    if value is None:
-        if required:
-            raise SceneError(f"{where}: missing required table [{key}]")
-        return {}
-    if not isinstance(value, dict):
-        raise SceneError(f"{where}: [{key}] must be a table")
-    return value
-
-
-def _number(
-    table: dict[str, Any],
-    key: str,
-    where: str,
-    *,
-    default: float | None = None,
-    positive: bool = False,
-) -> float:
-    value = table.get(key, default)
-    if value is None:
-        raise SceneError(f"{where}: missing required key {key!r}")
-    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-        raise SceneError(f"{where}: {key} must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise SceneError(f"{where}: {key} must be > 0, got {value!r}")
-    return float(value)
-
-
-def _vector(
-    table: dict[str, Any],
-    key: str,
-    n: int,
-    where: str,
-    *,
-    default: Any = None,
-    required: bool = False,
-    positive: bool = False,
-) -> np.ndarray:
-    value = table.get(key, None if required else default)
-    if value is None:
-        raise SceneError(f"{where}: missing required key {key!r} (a list of {n} numbers)")
-    ok = (
-        isinstance(value, list | tuple)
-        and len(value) == n
-        and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v) for v in value
-        )
-    )
-    if not ok:
-        raise SceneError(f"{where}: {key} must be a list of {n} finite numbers, got {value!r}")
-    vector = np.asarray(value, dtype=float)
-    if positive and np.any(vector <= 0):
-        raise SceneError(f"{where}: every entry of {key} must be > 0, got {value!r}")
-    return vector
-
-
-def _param(raw: dict[str, Any], key: str, where: str, default: Any) -> Any:
-    if key not in raw:
-        if default is primitives.REQUIRED:
-            raise SceneError(f"{where}: missing required key {key!r}")
-        return default
-    value = raw[key]
-    if isinstance(default, str) or default is primitives.REQUIRED and key == "file":
-        if not isinstance(value, str):
-            raise SceneError(f"{where}: {key} must be a string, got {value!r}")
-        return value
-    if isinstance(default, int) and not isinstance(default, bool) and key == "sections":
-        if isinstance(value, bool) or not isinstance(value, int) or value < 3:
-            raise SceneError(f"{where}: {key} must be an integer >= 3, got {value!r}")
-        return value
-    if isinstance(value, list):
-        return _vector(raw, key, len(value), where, positive=True)
-    return _number(raw, key, where, positive=True)
