@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from polyroute.decomposition import BACKENDS, Decomposition, decompose
+from polyroute.decomposition import BACKENDS, DEFAULT_TIME_LIMIT_S, Decomposition, decompose
 from polyroute.graph import SpatialGraph, build_graph
 from polyroute.progress import TerminalProgress, no_progress
 from polyroute.scene import WorkCell, load_scene
@@ -57,6 +57,13 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, positional: bool = T
         default=None,
         help="decomposition cache folder (default: $POLYROUTE_CACHE_DIR or ~/.cache/polyroute)",
     )
+    parser.add_argument(
+        "--time-limit-s",
+        type=float,
+        default=DEFAULT_TIME_LIMIT_S,
+        metavar="S",
+        help=f"stop a decomposition after S seconds (default {DEFAULT_TIME_LIMIT_S:g})",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress output on stderr")
 
 
@@ -70,6 +77,7 @@ def load(args: argparse.Namespace) -> LoadedScene:
         cache=not args.no_cache,
         cache_dir=args.cache_dir,
         progress=progress,
+        time_limit_s=getattr(args, "time_limit_s", DEFAULT_TIME_LIMIT_S),
     )
     return LoadedScene(scene, decomposition, build_graph(decomposition, scene))
 

@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 import trimesh
 
+from polyroute.deadline import Deadline, TimeUp
 from polyroute.decomposition import cache as _cache
 from polyroute.decomposition.base import ConvexCell, Decomposition
 from polyroute.decomposition.corners import VERSION as CORNERS_VERSION
@@ -28,6 +29,7 @@ from polyroute.scene import WorkCell
 
 __all__ = [
     "BACKENDS",
+    "DEFAULT_TIME_LIMIT_S",
     "ConvexCell",
     "CornersOptions",
     "Decomposition",
@@ -39,6 +41,8 @@ __all__ = [
 
 Backend = Literal["auto", "corners", "layered", "coacd"]
 BACKENDS: tuple[str, ...] = ("auto", "corners", "layered", "coacd")
+#: Default wall-clock bound of :func:`decompose` [s] (the bundled scenes take 0.1-20 s cold).
+DEFAULT_TIME_LIMIT_S = 600.0
 #: A fixture face whose normal is this close to horizontal or vertical counts as either.
 _AXIS_TOL = 1e-6
 
@@ -65,6 +69,7 @@ def decompose(
     cache: bool = True,
     cache_dir: str | Path | None = None,
     progress: ProgressCallback = no_progress,
+    time_limit_s: float | None = DEFAULT_TIME_LIMIT_S,
 ) -> Decomposition:
     """Cut the free space of ``scene`` into convex cells.
 
@@ -80,12 +85,15 @@ def decompose(
         cache: read and write the disk cache.
         cache_dir: cache folder (default :func:`~polyroute.decomposition.cache.default_cache_dir`).
         progress: ``progress(stage, fraction)`` callback for long work.
+        time_limit_s: wall-clock bound on the work (``None``: none); past it the work stops
+            (nothing is left running, nothing is cached) with a :class:`DecompositionError`.
 
     Returns:
         The decomposition with cells and fixture pieces in the world frame.
 
     Raises:
-        DecompositionError: unknown backend, wrong options type, or a backend failure.
+        DecompositionError: unknown backend, wrong options type, a backend failure, or
+            the work ran past ``time_limit_s``.
     """
     if backend == "auto":
         backend = auto_backend(scene)
@@ -98,9 +106,17 @@ def decompose(
     board_frame = _cache.load(entry) if cache else None
     if board_frame is None:
         start = time.perf_counter()
-        fixture_parts = fixture_pieces(scene, options=pieces, progress=progress)
-        cells, report = run(scene, fixture_parts, options=options, progress=progress)
-        free = free_space_mesh(scene)
+        try:
+            with Deadline(time_limit_s):
+                fixture_parts = fixture_pieces(scene, options=pieces, progress=progress)
+                cells, report = run(scene, fixture_parts, options=options, progress=progress)
+                free = free_space_mesh(scene)
+        except TimeUp:
+            raise DecompositionError(
+                f"the {backend} decomposition did not finish within time_limit_s = "
+                f"{time_limit_s:g} s; pass decompose(..., time_limit_s=...) a larger bound (or "
+                f"--time-limit-s on the command line), or simplify the scene"
+            ) from None
         report = {**report, "decompose_time_s": time.perf_counter() - start}
         board_frame = Decomposition(
             cells=tuple(cells),
