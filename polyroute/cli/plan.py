@@ -39,6 +39,9 @@ MAX_CELLS = 100_000_000
 #: Longest batch line read [bytes]; a longer line is one error record.
 MAX_LINE_BYTES = 2**20
 
+#: What a blank line may hold (JSON's whitespace).
+JSON_SPACE = " \t\r\n"
+
 _INTEGER = re.compile(r"[+-]?[0-9]{1,12}")
 
 
@@ -224,8 +227,8 @@ def _write_batch(
     max_cells = getattr(args, "max_cells", MAX_CELLS)
     failed = 0
     for number, line, problem in batch_lines(source):
-        if line is not None and not line.strip():
-            continue
+        if line is not None and not line.strip(JSON_SPACE):
+            continue  # a blank line: no case, no answer
         case: Any = None
         try:
             if line is None:
