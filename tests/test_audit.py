@@ -17,11 +17,12 @@ import trimesh
 from polyroute.decomposition import ConvexCell
 from polyroute.scene import available_scenes
 
+from conftest import taken
+
 SCENES = available_scenes()
 
 _SLIVERS = "issue 13 item 1: slivers (cells thinner than 1 mm) are not merged or cut away"
 _SLACK = "issue 13 item 4: slack reduction keeps loops that enclose no fixture"
-_PRISMS = "issue 13 item 3: free space under leaning legs is dropped (prism approximation)"
 
 #: (backend, scene, check) -> the issue 13 item that makes the check fail today.
 KNOWN: dict[tuple[str, str, str], str] = {
@@ -31,12 +32,7 @@ KNOWN: dict[tuple[str, str, str], str] = {
         "issue 13 item 3: a cable through the L-shaped tunnel is refused, 'the cable jumps from "
         "vertex 9 to the non-adjacent vertex 26 between' one point given twice"
     ),
-    # the rack, once it is in meshes/ (measured on /work/rack_dev)
-    ("corners", "rack", "thin"): _SLIVERS,
-    ("layered", "rack", "thin"): _SLIVERS,
-    ("corners", "rack", "uncovered"): _PRISMS,
-    ("layered", "rack", "uncovered"): _PRISMS,
-    ("layered", "rack", "pairs"): _SLACK,
+    # the rack: corners and layered refuse it (its loops lean), checked by conftest.taken
     ("coacd", "rack", "pairs"): _SLACK,
 }
 
@@ -135,7 +131,9 @@ def test_crafted_cables_are_free_and_both_kinds_are_there(name):
 def test_no_cell_straddles_a_fixture(corpus, name, request):
     """No cell holds a substantial part of a fixture; cells that hold fixture material by
     design (corners) have a free part in one piece."""
-    loaded = corpus[name]
+    loaded = taken(corpus, name)
+    if loaded is None:
+        return  # refused, as checked by taken()
     _expect(request, loaded, "straddle")
     d = loaded.decomposition
     if d.report.get("cells_hold_fixtures"):
@@ -149,7 +147,9 @@ def test_no_cell_straddles_a_fixture(corpus, name, request):
 
 @pytest.mark.parametrize("name", SCENES)
 def test_free_space_is_covered(corpus, name, request):
-    loaded = corpus[name]
+    loaded = taken(corpus, name)
+    if loaded is None:
+        return  # refused, as checked by taken()
     _expect(request, loaded, "uncovered")
     free = audit.free_samples(loaded.scene, 8000)
     assert len(free) > 4000
@@ -158,7 +158,9 @@ def test_free_space_is_covered(corpus, name, request):
 
 @pytest.mark.parametrize("name", SCENES)
 def test_tunnel_flags_match_ray_casting(corpus, name, request):
-    loaded = corpus[name]
+    loaded = taken(corpus, name)
+    if loaded is None:
+        return  # refused, as checked by taken()
     _expect(request, loaded, "tunnels")
     free = audit.free_samples(loaded.scene, 8000, seed=1)
     flags = audit.tunnel_flags(loaded.scene, loaded.decomposition, free)
@@ -168,7 +170,9 @@ def test_tunnel_flags_match_ray_casting(corpus, name, request):
 
 @pytest.mark.parametrize("name", SCENES)
 def test_no_cell_is_thinner_than_1_mm(corpus, name, request):
-    loaded = corpus[name]
+    loaded = taken(corpus, name)
+    if loaded is None:
+        return  # refused, as checked by taken()
     _expect(request, loaded, "thin")
     widths = audit.min_widths_m(loaded.decomposition)
     thin = np.nonzero(widths < audit.THIN_CELL_M)[0]
@@ -177,7 +181,9 @@ def test_no_cell_is_thinner_than_1_mm(corpus, name, request):
 
 @pytest.mark.parametrize("name", SCENES)
 def test_crafted_cable_pairs_encode_as_they_must(corpus, name, request):
-    loaded = corpus[name]
+    loaded = taken(corpus, name)
+    if loaded is None:
+        return  # refused, as checked by taken()
     _expect(request, loaded, "pairs")
     results = audit.check_pairs(loaded.graph, audit.cable_pairs(loaded.scene))
     assert results
