@@ -16,11 +16,15 @@ coarse partition and then makes it exact (geometry in :mod:`polyroute.decomposit
    concavity, then the fewest concave planes. A plane never divides a descendant of the piece
    it cut, so this terminates. A piece's cell is its hull, which exceeds it by at most
    ``overlap_tol_m3``: that bounds the cell's overlap with the fixtures and with other cells.
-5. Tunnels: a cell is a tunnel when vertical rays from its centroid (or most of its shrunk
-   vertices) pass through a fixture piece flagged as a tunnel (any piece, with
-   ``auto_tunnels``). Cells partly under such a piece are first cut by its vertical face planes.
+5. Tunnels by the rule of every backend (:mod:`polyroute.decomposition.tunnels`): a cell is a
+   tunnel when its free space lies straight under fixture material; a cell partly under is cut
+   at that boundary first.
 6. Neighbouring cells with the same tunnel flag whose union is convex (within ``merge_tol_m3``)
-   are merged, then cells are sorted like the layered backend's and labelled.
+   are merged; cells thinner than ``min_cell_width_m`` are merged into neighbours or cut away
+   (:mod:`~polyroute.decomposition.coacd.slivers`).
+7. Enforced checks: a cell overlapping fixture material beyond ``overlap_tol_m3`` is refined
+   again, else :class:`~polyroute.errors.DecompositionError` names the fixture, the cell and
+   the overlap; the same for the volume balance. Cells are sorted like the layered backend's.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ from polyroute.progress import ProgressCallback, no_progress
 from polyroute.scene import WorkCell
 from polyroute.tolerances import TOL
 
-VERSION = "2"
+VERSION = "3"
 
 
 @dataclass(frozen=True)
@@ -177,6 +181,7 @@ def decompose_coacd(
         fixture_pieces,
         floor_z_m=float(scene.work_bounds_board[0, 2]),
         auto_tunnels=options.auto_tunnels,
+        snap_planes=tunnels.surface_planes([f.mesh_board for f in scene.fixtures]),
     )
     records, flat_m3 = _finish.records(refined)
     records, tunnel_report = _finish.flag_tunnels(

@@ -30,6 +30,8 @@ from polyroute.decomposition.base import ConvexCell
 FACE_DOWN_NZ = 1e-9
 #: Faces whose projection on the board is smaller than this overhang nothing [m^2].
 MIN_FACE_AREA_M2 = 1e-10
+#: A piece's face plane within this cosine and offset of a fixture surface plane takes it.
+SNAP_COS, SNAP_M = 1.0 - 1e-7, 1e-5
 #: Default volume below which a cell's share under an overhang is nothing [m^3] (1 mm^3).
 TUNNEL_TOL_M3 = 1e-9
 
@@ -52,7 +54,11 @@ class Overhang:
 
 
 def overhangs(
-    pieces: Sequence[tuple[str, ConvexCell]], *, floor_z_m: float, auto_tunnels: bool = True
+    pieces: Sequence[tuple[str, ConvexCell]],
+    *,
+    floor_z_m: float,
+    auto_tunnels: bool = True,
+    snap_planes: np.ndarray | None = None,
 ) -> list[Overhang]:
     """The prisms under every downward face of ``pieces`` (board frame).
 
@@ -60,6 +66,9 @@ def overhangs(
         pieces: ``(fixture name, convex piece)`` pairs.
         floor_z_m: height of the board top: the prisms end there [m].
         auto_tunnels: every piece makes tunnels; otherwise only pieces flagged ``is_tunnel``.
+        snap_planes: (K, 4) planes of the fixtures' own surfaces. A face plane of a piece
+            within ``SNAP_COS`` and ``SNAP_M`` of one takes it, so that cuts along it meet the
+            cells bounded by that surface exactly (CoACD pieces have float32 vertices).
     """
     out: list[Overhang] = []
     for index, (name, piece) in enumerate(pieces):
@@ -70,6 +79,7 @@ def overhangs(
                 continue
             on_face = np.abs(piece.vertices_m @ plane[:3] + plane[3]) <= 1e-8
             face = piece.vertices_m[on_face]
+            plane = _snapped(plane, snap_planes)
             if len(face) < 3 or face[:, 2].max() <= floor_z_m + polytopes.ON_PLANE_M:
                 continue
             sides = _outline_planes(face[:, :2])
@@ -81,6 +91,32 @@ def overhangs(
             hi = np.append(face[:, :2].max(axis=0), face[:, 2].max())
             out.append(Overhang(index, name, equations, np.stack([lo, hi])))
     return out
+
+
+def _snapped(plane: np.ndarray, snap_planes: np.ndarray | None) -> np.ndarray:
+    """The plane of ``snap_planes`` nearly equal to ``plane``, else ``plane``."""
+    if snap_planes is None or not len(snap_planes):
+        return plane
+    cos = snap_planes[:, :3] @ plane[:3]
+    near = (cos >= SNAP_COS) & (np.abs(snap_planes[:, 3] - plane[3]) <= SNAP_M)
+    if not near.any():
+        return plane
+    candidates = np.flatnonzero(near)
+    return snap_planes[candidates[np.argmax(cos[candidates])]]
+
+
+def surface_planes(meshes: Sequence[object]) -> np.ndarray:
+    """(K, 4) distinct outward face planes ``n . x + d = 0`` of trimesh meshes."""
+    planes = []
+    for mesh in meshes:
+        normals = np.asarray(mesh.face_normals, dtype=float)  # type: ignore[attr-defined]
+        origins = np.asarray(mesh.triangles[:, 0], dtype=float)  # type: ignore[attr-defined]
+        planes.append(np.column_stack([normals, -np.einsum("ij,ij->i", normals, origins)]))
+    if not planes:
+        return np.zeros((0, 4))
+    stacked = np.vstack(planes)
+    _, first = np.unique(np.round(stacked, 9), axis=0, return_index=True)
+    return stacked[np.sort(first)]
 
 
 def _outline_planes(xy: np.ndarray) -> np.ndarray | None:
