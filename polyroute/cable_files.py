@@ -30,7 +30,9 @@ MAX_FILE_BYTES = 256 * 2**20
 #: Suffixes :func:`read_cable` reads.
 CABLE_SUFFIXES = (".npy", ".csv", ".json")
 
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.I)
+_NUMBER = re.compile(
+    r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.I | re.ASCII
+)
 _LIMITS = (
     f"at most {MAX_POINTS:,} points (cable_files.MAX_POINTS) in a file of at most "
     f"{MAX_FILE_BYTES // 2**20} MiB (cable_files.MAX_FILE_BYTES); raise them there if a cable "
@@ -181,7 +183,7 @@ def _read_npy(handle: BinaryIO, size: int, name: str) -> np.ndarray:
             )
     except EncodingError:
         raise
-    except (ValueError, TypeError, SyntaxError, OverflowError, UnicodeDecodeError) as exc:
+    except Exception as exc:  # numpy parses the header with ast and tokenize: many types
         raise EncodingError(f"cable file {name!r} has no valid .npy header: {exc}") from None
     _check_shape(tuple(shape), name)
     _check_dtype(dtype, name)
