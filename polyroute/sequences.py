@@ -118,7 +118,7 @@ NO_JUNCTIONS = JunctionTable()
 
 
 def reduce_slack_with_origin(
-    sequence: Sequence[int], junctions: JunctionTable | None = None
+    sequence: Sequence[int], junctions: JunctionTable | None = None, *, reduced_prefix: int = 0
 ) -> tuple[tuple[int, ...], tuple[int, ...]]:
     """Reduce slack until none is left; see docs/encoding.md for the rule.
 
@@ -135,6 +135,10 @@ def reduce_slack_with_origin(
     are dropped, so the result is a walk when the input is one, and it has no such stretch
     left. Without junctions this is exactly ``x y x -> x``, whose result is unique.
 
+    ``reduced_prefix`` elements at the start are known to be reduced already (no repeat, no
+    stretch to reduce among them: a stretch of a configuration): they are taken as they are,
+    which gives the same result faster.
+
     Returns:
         ``(reduced, first_index)`` where ``first_index[k]`` is the index in the collapsed input of
         the first element merged into ``reduced[k]``; element ``k`` spans collapsed indices
@@ -143,16 +147,20 @@ def reduce_slack_with_origin(
     if not junctions:
         return _palindromes(sequence)
     collapsed = collapse_repeats(sequence)
-    reduced, origin = _reduce_pass(collapsed, range(len(collapsed)), junctions, detours=False)
-    reduced, origin = _reduce_pass(reduced, origin, junctions, detours=True)
+    order = range(len(collapsed))
+    reduced, origin, kept = _reduce_pass(collapsed, order, junctions, False, reduced_prefix)
+    reduced, origin, _ = _reduce_pass(reduced, origin, junctions, True, kept)
     return tuple(reduced), tuple(origin)
 
 
 def reduce_slack(
-    sequence: Sequence[int], junctions: JunctionTable | None = None
+    sequence: Sequence[int], junctions: JunctionTable | None = None, *, reduced_prefix: int = 0
 ) -> tuple[int, ...]:
-    """``sequence`` with repeats collapsed and slack reduced (palindromes without junctions)."""
-    return reduce_slack_with_origin(sequence, junctions)[0]
+    """``sequence`` with repeats collapsed and slack reduced (palindromes without junctions).
+
+    See :func:`reduce_slack_with_origin`.
+    """
+    return reduce_slack_with_origin(sequence, junctions, reduced_prefix=reduced_prefix)[0]
 
 
 def _palindromes(sequence: Sequence[int]) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -173,55 +181,70 @@ def _palindromes(sequence: Sequence[int]) -> tuple[tuple[int, ...], tuple[int, .
 
 
 def _reduce_pass(
-    sequence: Sequence[int], origin: Sequence[int], table: JunctionTable, *, detours: bool
-) -> tuple[list[int], list[int]]:
-    """One stack pass of :func:`reduce_slack_with_origin` (loops, or loops and detours)."""
+    sequence: Sequence[int],
+    origin: Sequence[int],
+    table: JunctionTable,
+    detours: bool,
+    reduced_prefix: int,
+) -> tuple[list[int], list[int], int]:
+    """One stack pass of :func:`reduce_slack_with_origin` (loops, or loops and detours).
+
+    ``sequence`` has no repeats. Returns the stack, its origins, and how many of its first
+    elements are those of the input, untouched (the known reduced prefix at most).
+    """
     get = table.masks.get
-    stack: list[int] = []
-    first: list[int] = []
-    for vertex, index in zip(sequence, origin, strict=True):
-        while True:
-            if len(stack) < 2 or (
-                # the common case, first: the last three cells are distinct and in no junction
-                stack[-2] != vertex
-                and stack[-1] != vertex
-                and not get(vertex, 0) & get(stack[-1], 0) & get(stack[-2], 0)
-            ):
-                if not stack or stack[-1] != vertex:  # a repeat merges with the one before
-                    stack.append(vertex)
-                    first.append(index)
-                break
-            if stack[-1] == vertex:
-                break
-            start = _reducible_start(stack, vertex, table, detours)
-            if start < 0:
-                stack.append(vertex)
-                first.append(index)
-                break
-            del stack[start + 1 :], first[start + 1 :]
-            if stack[start] == vertex:
-                break  # a loop: the vertex merges with the stretch's first element
-            # a detour: its ends stay; the vertex arrives again after the first end
-    return stack, first
+    kept = min(max(reduced_prefix, 0), len(sequence))
+    stack, first = list(sequence[:kept]), list(origin[:kept])
+    for vertex, index in zip(sequence[kept:], origin[kept:], strict=True):
+        # the common case, first: the last two cells and the vertex are distinct (the input
+        # has no repeats) and share no junction, so no stretch ending here can be reduced
+        if len(stack) < 2 or (
+            stack[-2] != vertex and not get(vertex, 0) & get(stack[-1], 0) & get(stack[-2], 0)
+        ):
+            stack.append(vertex)
+            first.append(index)
+        else:
+            kept = min(kept, _arrive(stack, first, vertex, index, table, detours))
+    return stack, first, kept
+
+
+def _arrive(
+    stack: list[int],
+    first: list[int],
+    vertex: int,
+    index: int,
+    table: JunctionTable,
+    detours: bool,
+) -> int:
+    """Push ``vertex``, reducing what it closes; returns how much of the stack stayed."""
+    stayed = len(stack)
+    while True:
+        start = _reducible_start(stack, vertex, table, detours) if len(stack) >= 2 else -1
+        if start < 0:
+            stack.append(vertex)
+            first.append(index)
+            return stayed
+        del stack[start + 1 :], first[start + 1 :]
+        stayed = min(stayed, start + 1)
+        if stack[start] == vertex:
+            return stayed  # a loop: the vertex merges with the stretch's first element
+        # a detour: its ends stay; the vertex arrives again after the first end
 
 
 def _reducible_start(stack: list[int], vertex: int, table: JunctionTable, detours: bool) -> int:
     """Start of the longest reducible stretch ``stack[start:] + [vertex]``, or -1."""
-    if len(stack) < 2:
-        return -1
-    masks = table.masks
-    last = stack[-1]
-    seen = {vertex, last}
-    mask = masks.get(vertex, 0) & masks.get(last, 0)
+    get, edges = table.masks.get, table.edges if detours else ()
+    seen = {vertex, stack[-1]}
+    mask = get(vertex, 0) & get(stack[-1], 0)
     best = -1
     for start in range(len(stack) - 2, -1, -1):
         cell = stack[start]
         if cell not in seen:
             seen.add(cell)
-            mask &= masks.get(cell, 0)
-        if len(seen) > 2 and not mask:
-            break
-        if cell == vertex or (detours and table.adjacent(cell, vertex)):
+            mask &= get(cell, 0)
+            if not mask:
+                break
+        if cell == vertex or ((cell, vertex) if cell < vertex else (vertex, cell)) in edges:
             best = start
     return best
 

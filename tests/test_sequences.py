@@ -173,6 +173,19 @@ def test_the_reduction_is_the_rule(corpus, name, seed, steps):
         assert reduce_slack(reduced, g.junctions) == reduced
 
 
+@pytest.mark.parametrize("name", SCENES)
+@SETTINGS
+@given(seed=st.integers(0, 100_000), steps=st.integers(0, 25))
+def test_a_prefix_known_reduced_gives_the_same_result(corpus, name, seed, steps):
+    g = _graph(corpus, name)
+    rng = np.random.default_rng(seed)
+    prefix = _reduced_walk(g, rng, steps)
+    rest = random_walk(g, steps=int(rng.integers(0, 25)), rng=rng, start=prefix[-1])[1:]
+    sequence = [*prefix, *rest]
+    expected = reduce_slack(sequence, g.junctions)
+    assert reduce_slack(sequence, g.junctions, reduced_prefix=len(prefix)) == expected
+
+
 def _with_loops(graph, walk, rng) -> list[int]:
     """``walk`` with a closed walk inside a junction added after some of its elements."""
     out: list[int] = []

@@ -109,7 +109,8 @@ def relay(
     junctions: JunctionTable | None = None,
 ) -> tuple[int, ...]:
     """``current[i1:i2]`` re-laid as ``goal[j1:j2]``, slack reduced (with ``junctions``)."""
-    return reduce_slack((*current[:i1], *goal[j1:j2], *current[i2:]), junctions)
+    laid = (*current[:i1], *goal[j1:j2], *current[i2:])
+    return reduce_slack(laid, junctions, reduced_prefix=i1)  # current[:i1] is reduced
 
 
 @dataclass(frozen=True)
@@ -379,8 +380,12 @@ def _end_moves(
     def through(i: int) -> int:
         return i if end == "head" else n - 1 - i
 
-    def step(phase: StepPhase, seq: tuple[int, ...], **kw) -> SymbolicStep:
-        result = reduce_slack(back(seq), graph.junctions)  # reduced from the cable's head
+    def step(phase: StepPhase, laid: Sequence[int], kept: Sequence[int], **kw) -> SymbolicStep:
+        # the end laid along ``laid``, then the kept rest of the cable: each is reduced already
+        # (a stretch of a configuration, or a shortest path); reduced from the cable's head
+        seq = back((*laid, *kept))
+        prefix = len(laid) if end == "head" else len(kept)
+        result = reduce_slack(seq, graph.junctions, reduced_prefix=prefix)
         return SymbolicStep(phase, result, distance(result), **kw)
 
     def move(kind: MoveKind, steps: list[SymbolicStep], style: str = "") -> SymbolicMove:
@@ -391,7 +396,7 @@ def _end_moves(
     rest = ch[hi2:]
     deep = [i for i in range(1, hi2) if ch[i] in graph.tunnel_vertices]
     if not deep:
-        return [move("end", [step("end", (*gh[:hj2], *rest), lay=lay(0, hj2))])]
+        return [move("end", [step("end", gh[:hj2], rest, lay=lay(0, hj2))])]
     # the end must come back under a deck: lay it by the deepest tunnel's entrance, thread it
     # (the laying-by is left out when it would not lower the distance: then the one step leads
     # the end out through the tunnel and along the goal)
@@ -399,18 +404,18 @@ def _end_moves(
     free: list[SymbolicStep] = []
     if i_t >= 2:
         path = _staging_path(graph, ch[i_t - 1], ch[i_t])
-        laid_by = step("free_end", (*path[:-1], *ch[i_t:]), staging=path[0], through=through(i_t))
+        laid_by = step("free_end", path[:-1], ch[i_t:], staging=path[0], through=through(i_t))
         if laid_by.distance < start:
             free.append(laid_by)
-    compact = step("thread", (*gh[:hj2], *rest), lay=lay(0, hj2), through=through(i_t))
+    compact = step("thread", gh[:hj2], rest, lay=lay(0, hj2), through=through(i_t))
     out = [move("thread", [*free, compact])]
     j_s = max(0, hj2 - (hi2 - i_t))
     if j_s > 0:  # lay back one element at a time, as the tunnel cost model counts
-        first = step("thread", (*gh[j_s:hj2], *rest), lay=lay(j_s, hj2), through=through(i_t))
+        first = step("thread", gh[j_s:hj2], rest, lay=lay(j_s, hj2), through=through(i_t))
         steps = [*free, first]
         for t in range(1, j_s + 1):
-            laid = (*gh[j_s - t : hj2], *rest)
-            steps.append(step("restore", laid, lay=lay(j_s - t, j_s - t + 1)))
+            laid = gh[j_s - t : hj2]
+            steps.append(step("restore", laid, rest, lay=lay(j_s - t, j_s - t + 1)))
         out.append(move("thread", steps, "restores"))
     return out
 
