@@ -259,13 +259,14 @@ def validate_scene(scene: WorkCell, *, overlap_tol_m3: float = 1e-9) -> None:
     Raises:
         SceneError: naming the offending fixtures and the valid region.
     """
+    where = str(scene.source) if scene.source else "scene"
     lo, hi = scene.work_bounds_board
     slack = 1e-6
     for fixture in scene.fixtures:
         f_lo, f_hi = fixture.mesh_board.bounds
         if np.any(f_lo < lo - slack) or np.any(f_hi > hi + slack):
             raise SceneError(
-                f"fixture {fixture.name!r} spans {np.round(f_lo, 4).tolist()} .. "
+                f"{where}: fixture {fixture.name!r} spans {np.round(f_lo, 4).tolist()} .. "
                 f"{np.round(f_hi, 4).tolist()} m, outside the work volume "
                 f"{np.round(lo, 4).tolist()} .. {np.round(hi, 4).tolist()} m (board frame); "
                 f"move it onto the board or raise [work_volume] height_m"
@@ -278,9 +279,9 @@ def validate_scene(scene: WorkCell, *, overlap_tol_m3: float = 1e-9) -> None:
             shared = primitives.intersection_volume(meshes[a], meshes[b])
             if shared > overlap_tol_m3:
                 raise SceneError(
-                    f"fixtures {scene.fixtures[a].name!r} and {scene.fixtures[b].name!r} overlap "
-                    f"by {shared * 1e6:.3f} cm^3; fixtures may touch but not interpenetrate "
-                    f"(merge them into one mesh fixture if they are one part)"
+                    f"{where}: fixtures {scene.fixtures[a].name!r} and {scene.fixtures[b].name!r} "
+                    f"overlap by {shared * 1e6:.3f} cm^3; fixtures may touch but not "
+                    f"interpenetrate (merge them into one mesh fixture if they are one part)"
                 )
 
 
