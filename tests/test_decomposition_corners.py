@@ -15,6 +15,7 @@ from shapely.geometry import LineString, Polygon
 from shapely.ops import unary_union
 
 from polyroute.decomposition import decompose
+from polyroute.decomposition.corners import CornersOptions
 from polyroute.encoding import encode
 from polyroute.errors import EncodingError
 from polyroute.graph import build_graph
@@ -25,7 +26,9 @@ RADIUS_M = 0.003
 
 
 def _graph(scene):
-    d = decompose(scene, cache=False)
+    # the custom scene's leaning post loses 0.15% of the work volume as a prism: accepted here
+    options = CornersOptions(max_prism_loss_fraction=0.01)
+    d = decompose(scene, backend="corners", options=options, cache=False)
     return d, build_graph(d, scene)
 
 

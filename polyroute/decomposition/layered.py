@@ -133,6 +133,7 @@ def refuse_prism_loss(
     if total_m3 <= max_fraction * work_m3:
         return
     worst = sorted(loss_by_fixture_m3.items(), key=lambda item: -item[1])[:3]
+    worst = [(name, loss) for name, loss in worst if loss >= 0.01 * total_m3]
     names = ", ".join(f"{name!r} ({loss * 1e6:.1f} cm^3)" for name, loss in worst)
     raise DecompositionError(
         f"the {backend!r} backend cuts free space into vertical prisms, but fixtures of scene "
