@@ -88,6 +88,9 @@ class JunctionTable:
     points_m: tuple[tuple[float, float, float], ...] = ()
     edges: frozenset[tuple[int, int]] = frozenset()
     masks: dict[int, int] = field(init=False, repr=False)
+    known: dict[tuple[int, ...], tuple[tuple[int, ...], tuple[int, ...]]] = field(
+        init=False, repr=False, default_factory=dict
+    )
 
     def __post_init__(self) -> None:
         masks: dict[int, int] = {}
@@ -115,6 +118,8 @@ class JunctionTable:
 
 
 NO_JUNCTIONS = JunctionTable()
+#: Reductions a table remembers (a closed loop reduces the same goal and moves again and again).
+_KNOWN_MAX = 4096
 
 
 def reduce_slack_with_origin(
@@ -146,11 +151,17 @@ def reduce_slack_with_origin(
     """
     if not junctions:
         return _palindromes(sequence)
-    collapsed = collapse_repeats(sequence)
-    order = range(len(collapsed))
-    reduced, origin, kept = _reduce_pass(collapsed, order, junctions, False, reduced_prefix)
-    reduced, origin, _ = _reduce_pass(reduced, origin, junctions, True, kept)
-    return tuple(reduced), tuple(origin)
+    key = tuple(sequence)
+    known = junctions.known.get(key)
+    if known is None:
+        collapsed = collapse_repeats(key)
+        order = range(len(collapsed))
+        reduced, origin, kept = _reduce_pass(collapsed, order, junctions, False, reduced_prefix)
+        reduced, origin, _ = _reduce_pass(reduced, origin, junctions, True, kept)
+        if len(junctions.known) >= _KNOWN_MAX:
+            junctions.known.clear()
+        known = junctions.known[key] = (tuple(reduced), tuple(origin))
+    return known
 
 
 def reduce_slack(
@@ -232,18 +243,23 @@ def _arrive(
 
 
 def _reducible_start(stack: list[int], vertex: int, table: JunctionTable, detours: bool) -> int:
-    """Start of the longest reducible stretch ``stack[start:] + [vertex]``, or -1."""
+    """Start of the longest reducible stretch ``stack[start:] + [vertex]``, or -1.
+
+    The stack is reduced: its cells are distinct along any stretch within a junction, so a
+    stretch of three or more elements has three or more cells but for ``x y x``.
+    """
     get, edges = table.masks.get, table.edges if detours else ()
-    seen = {vertex, stack[-1]}
-    mask = get(vertex, 0) & get(stack[-1], 0)
+    top = len(stack) - 1
+    mask = get(vertex, 0) & get(stack[top], 0)
     best = -1
-    for start in range(len(stack) - 2, -1, -1):
+    for start in range(top - 1, -1, -1):
         cell = stack[start]
-        if cell not in seen:
-            seen.add(cell)
-            mask &= get(cell, 0)
-            if not mask:
-                break
+        if cell == vertex and start == top - 1:
+            best = start  # x y x: two cells, always within a junction
+            continue
+        mask &= get(cell, 0)
+        if not mask:
+            break
         if cell == vertex or ((cell, vertex) if cell < vertex else (vertex, cell)) in edges:
             best = start
     return best
