@@ -82,12 +82,18 @@ class JunctionTable:
         junctions: the cells of each junction, sorted (maximal sets only).
         points_m: a common free point of each junction, world frame [m].
         edges: the graph edges between two cells of a common junction, ``(min, max)``.
+
+    Derived: ``masks`` (the junctions of each cell, as bits), ``near`` (each junction cell with
+    the cells it shares a face and a junction with), ``widest`` (the largest junction) and
+    ``known`` (reductions made, remembered).
     """
 
     junctions: tuple[tuple[int, ...], ...] = ()
     points_m: tuple[tuple[float, float, float], ...] = ()
     edges: frozenset[tuple[int, int]] = frozenset()
     masks: dict[int, int] = field(init=False, repr=False)
+    near: dict[int, frozenset[int]] = field(init=False, repr=False)
+    widest: int = field(init=False, repr=False)
     known: dict[tuple[int, ...], tuple[tuple[int, ...], tuple[int, ...]]] = field(
         init=False, repr=False, default_factory=dict
     )
@@ -97,7 +103,13 @@ class JunctionTable:
         for k, cells in enumerate(self.junctions):
             for cell in cells:
                 masks[cell] = masks.get(cell, 0) | (1 << k)
+        near: dict[int, set[int]] = {cell: {cell} for cell in masks}
+        for u, v in self.edges:
+            near[u].add(v)
+            near[v].add(u)
         object.__setattr__(self, "masks", masks)
+        object.__setattr__(self, "near", {c: frozenset(n) for c, n in near.items()})
+        object.__setattr__(self, "widest", max(map(len, self.junctions), default=2))
 
     def __bool__(self) -> bool:
         return bool(self.junctions)
@@ -118,6 +130,7 @@ class JunctionTable:
 
 
 NO_JUNCTIONS = JunctionTable()
+_NONE: frozenset[int] = frozenset()
 #: Reductions a table remembers (a closed loop reduces the same goal and moves again and again).
 _KNOWN_MAX = 4096
 
@@ -203,15 +216,16 @@ def _reduce_pass(
     ``sequence`` has no repeats. Returns the stack, its origins, and how many of its first
     elements are those of the input, untouched (the known reduced prefix at most).
     """
-    get = table.masks.get
+    near, reach = table.near, table.widest
     kept = min(max(reduced_prefix, 0), len(sequence))
     stack, first = list(sequence[:kept]), list(origin[:kept])
     for vertex, index in zip(sequence[kept:], origin[kept:], strict=True):
-        # the common case, first: the last two cells and the vertex are distinct (the input
-        # has no repeats) and share no junction, so no stretch ending here can be reduced
-        if len(stack) < 2 or (
-            stack[-2] != vertex and not get(vertex, 0) & get(stack[-1], 0) & get(stack[-2], 0)
-        ):
+        # the common case, first: a reducible stretch ending here starts, within the widest
+        # junction's reach (the stack repeats no cell within a junction), at the vertex again
+        # or (a detour) at a cell it shares a face and a junction with; the input has no repeats
+        ends = near.get(vertex, _NONE) if detours else _NONE
+        recent = stack[-reach:-1]
+        if vertex not in recent and ends.isdisjoint(recent):
             stack.append(vertex)
             first.append(index)
         else:
