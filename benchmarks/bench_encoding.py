@@ -103,7 +103,7 @@ def encoding_table(ours: SimpleNamespace, before: SimpleNamespace | None) -> Non
         ours.graph, cables.random_cable_walk(ours.graph, rng, min_cells=12)
     )
     length = float(np.linalg.norm(np.diff(polyline, axis=0), axis=1).sum())
-    junctions = len(getattr(ours.graph, "junctions", None) or ())
+    junctions = len(ours.graph.junctions.junctions)
     print(
         f"scene    : nist_board, {len(ours.graph.cells)} cells, {junctions} junctions; "
         f"cable {length:.3f} m"
