@@ -118,16 +118,6 @@ class JunctionTable:
         """``u`` and ``v`` share a face and a junction."""
         return (min(u, v), max(u, v)) in self.edges
 
-    def within_one(self, cells: Iterable[int]) -> bool:
-        """The cells are at most two, or all lie in one junction."""
-        distinct = set(cells)
-        if len(distinct) <= 2:
-            return True
-        mask = -1
-        for cell in distinct:
-            mask &= self.masks.get(cell, 0)
-        return mask != 0
-
 
 NO_JUNCTIONS = JunctionTable()
 _NONE: frozenset[int] = frozenset()
