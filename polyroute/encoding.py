@@ -419,6 +419,35 @@ def _refine(
     return _merge_samples(samples, arc, vertices, pts, arcs, verts)
 
 
+def _jump_message(
+    p: np.ndarray,
+    q: np.ndarray,
+    a: int,
+    b: int,
+    s_p: float,
+    locator: CellLocator,
+    options: EncodeOptions,
+) -> str:
+    """Why the cable cannot go from cell ``a`` at ``p`` to cell ``b`` at ``q``, with both points."""
+    mid = 0.5 * (p + q)
+    holding = locator.cells_near(mid, radius_m=options.tol.plane_m)
+    if not holding:
+        cause = (
+            "no cell holds the point between them: the decomposition leaves a gap there "
+            "(the backend report's dropped_thin_gaps_m3 counts such gaps)"
+        )
+    else:
+        cause = (
+            f"cells {a} and {b} meet there at an edge or a corner, without a portal a cable can "
+            f"pass through (cells there: {', '.join(map(str, sorted(holding)))})"
+        )
+    return (
+        f"the cable jumps from vertex {a} to the non-adjacent vertex {b} between "
+        f"{np.round(p, 7).tolist()} and {np.round(q, 7).tolist()} m "
+        f"({np.linalg.norm(q - p) * 1e6:.1f} um apart, arc length {s_p:.4f} m): {cause}"
+    )
+
+
 def _non_adjacent_steps(vertices: np.ndarray, graph: SpatialGraph) -> np.ndarray:
     change = np.flatnonzero(vertices[1:] != vertices[:-1])
     has_edge = graph.graph.has_edge
@@ -466,11 +495,7 @@ def _bridge_corner(
                 f"{np.round(0.5 * (p + q), 5).tolist()} m (arc length {s_p:.4f} m): it "
                 f"crosses from cell {a} to cell {b}, which lie on the two sides of it"
             )
-        raise EncodingError(
-            f"the cable jumps from vertex {a} to the non-adjacent vertex {b} between "
-            f"{np.round(p, 5).tolist()} and {np.round(q, 5).tolist()} m (arc length "
-            f"{s_p:.4f} m); the decomposition may leave a gap there"
-        )
+        raise EncodingError(_jump_message(p, q, a, b, s_p, locator, options))
     n = len(path)
     return [
         (p + (q - p) * (k + 1) / (n + 1), s_p + (s_q - s_p) * (k + 1) / (n + 1), v)

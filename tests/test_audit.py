@@ -29,8 +29,8 @@ KNOWN: dict[tuple[str, str, str], str] = {
     ("corners", "two_level", "thin"): _SLIVERS,
     ("layered", "two_level", "thin"): _SLIVERS,
     ("coacd", "two_level", "pairs"): (
-        "issue 13 item 3: a cable through the L-shaped tunnel is refused, 'the cable jumps from "
-        "vertex 9 to the non-adjacent vertex 26 between' one point given twice"
+        "issue 13 item 1: a cable through the L-shaped tunnel is refused: a sliver cut away "
+        "there leaves a gap no cell holds (the encoder names it), so cells 9 and 26 are apart"
     ),
     # the rack: corners and layered refuse it (its loops lean), checked by conftest.taken
     ("coacd", "rack", "pairs"): _SLACK,

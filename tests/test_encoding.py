@@ -554,3 +554,26 @@ def test_locating_a_path_through_overlapping_candidates_keeps_the_deepest_cell(
     if quantum:
         path = np.round(path / quantum) * quantum
     _locate_rows_matches_per_point_location(np.ascontiguousarray(path), volume, limits, grid)
+
+
+def test_a_jump_across_a_gap_names_the_gap_and_two_distinct_points(nist_layered):
+    # a decomposition with one cell taken out: a cable across the hole jumps between cells
+    # that are not adjacent, and the message says why and where, with two different points
+    import dataclasses
+    import re
+
+    scene, d = nist_layered.scene, nist_layered.decomposition
+    largest = int(np.argmax([c.volume_m3 for c in d.cells]))
+    hole = d.cells[largest]
+    holed = dataclasses.replace(d, cells=d.cells[:largest] + d.cells[largest + 1 :])
+    g = build_graph(holed, scene)
+    centre = hole.centroid_m
+    lo, hi = hole.bounds_m
+    z = lo[2] + 0.003
+    cable = np.array([[lo[0] - 0.02, centre[1], z], [hi[0] + 0.02, centre[1], z]])
+    with pytest.raises(EncodingError) as info:
+        encode(cable, g)
+    message = str(info.value)
+    assert "no cell holds the point between them" in message and "gap" in message
+    points = re.findall(r"\[([-\d.e]+), ([-\d.e]+), ([-\d.e]+)\]", message)
+    assert len(points) == 2 and points[0] != points[1]
