@@ -22,6 +22,8 @@ from polyroute.sequences import (
     reduce_slack_with_origin,
 )
 
+from conftest import taken
+
 SCENES = available_scenes()
 SETTINGS = settings(
     max_examples=80,
@@ -143,9 +145,9 @@ def _ring(u: int, v: int) -> bool:
 
 
 def _graph(corpus, name):
-    if name not in corpus:
-        pytest.skip(f"{corpus.backend} refuses {name}: {corpus.refused.get(name, '')[:60]}")
-    return corpus[name].graph
+    """The scene's graph, or ``None`` once the backend's refusal of it is checked."""
+    loaded = taken(corpus, name)
+    return None if loaded is None else loaded.graph
 
 
 def _sets(graph) -> list[frozenset[int]]:
@@ -162,6 +164,8 @@ def _reduced_walk(graph, rng, steps) -> tuple[int, ...]:
 @given(seed=st.integers(0, 100_000), steps=st.integers(0, 40))
 def test_the_reduction_is_the_rule(corpus, name, seed, steps):
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     rng = np.random.default_rng(seed)
     walk = random_walk(g, steps=steps, rng=rng, start=int(rng.integers(-1, g.n_cells)))
     loops = _with_loops(g, walk, rng)
@@ -181,6 +185,8 @@ def test_the_reduction_is_the_rule(corpus, name, seed, steps):
 @given(seed=st.integers(0, 100_000), steps=st.integers(0, 25))
 def test_a_prefix_known_reduced_gives_the_same_result(corpus, name, seed, steps):
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     rng = np.random.default_rng(seed)
     prefix = _reduced_walk(g, rng, steps)
     rest = random_walk(g, steps=int(rng.integers(0, 25)), rng=rng, start=prefix[-1])[1:]
@@ -220,6 +226,8 @@ def test_an_added_loop_inside_a_junction_is_removed(corpus, name, seed, steps):
     # a reduced configuration with a loop added at element k, inside one junction and through
     # no cell of elements 0..k-1, reduces to itself (docs/encoding.md proves it)
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     rng = np.random.default_rng(seed)
     walk = _reduced_walk(g, rng, steps)
     k = int(rng.integers(len(walk)))
@@ -239,6 +247,8 @@ def test_an_added_detour_inside_a_junction_is_removed(corpus, name, seed, steps)
     # through cells the configuration does not pass and that share no junction with the
     # element before x, reduces back
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     rng = np.random.default_rng(seed)
     walk = _reduced_walk(g, rng, steps)
     if len(walk) < 2:
@@ -268,6 +278,8 @@ def test_an_added_detour_inside_a_junction_is_removed(corpus, name, seed, steps)
 @pytest.mark.parametrize("name", SCENES)
 def test_junction_points_are_free_and_shared_by_fixture_free_cells(corpus, name):
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     table = g.junctions
     assert len(table.junctions) == len(table.points_m)
     sets = _sets(g)
@@ -302,6 +314,8 @@ def test_cells_holding_fixture_wedges_join_no_junction(loaded_scenes):
 @pytest.mark.parametrize("name", SCENES)
 def test_a_cable_encodes_as_its_walk_reduced(corpus, name):
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     rng = np.random.default_rng(5)
     for _ in range(10):
         walk = random_walk(g, steps=int(rng.integers(1, 25)), rng=rng, start=-1)
@@ -341,9 +355,12 @@ def test_a_cable_with_a_small_loop_round_a_free_junction_point_encodes_the_same(
     # junction of that cell, small enough to stay in the junction's cells and out of the
     # fixtures, through none of the cells before element k
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     table = g.junctions
-    if not table:
-        pytest.skip("no junctions in this graph")
+    if not table:  # only where every cell near a free point holds fixture material
+        assert g.cells_hold_fixtures
+        return
     checked = 0
     for seed in range(150):
         if checked == 10:
@@ -383,6 +400,8 @@ def test_a_cable_with_a_small_loop_round_a_free_junction_point_encodes_the_same(
 @pytest.mark.parametrize("name", SCENES)
 def test_the_two_sides_of_every_post_differ_and_a_loop_round_it_stays(corpus, name):
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     for fixture, piece in g.fixture_pieces:
         if not fixture.startswith("post"):
             continue
@@ -406,6 +425,8 @@ def test_the_two_sides_of_every_post_differ_and_a_loop_round_it_stays(corpus, na
 @pytest.mark.parametrize("name", SCENES)
 def test_plans_and_moves_reduce_with_the_junctions(corpus, name):
     g = _graph(corpus, name)
+    if g is None:
+        return  # refused, as checked by taken()
     rng = np.random.default_rng(2)
     for _ in range(6):
         walks = [random_walk(g, steps=int(rng.integers(3, 20)), rng=rng, start=-1) for _ in "ab"]
