@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+
 from polyroute.primitives import box_between, union
 
 HERE = Path(__file__).resolve().parent
