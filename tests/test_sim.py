@@ -76,7 +76,9 @@ def test_pick_and_place_moves_the_picked_point_near_the_place_point(sim):
 
 
 def test_a_hold_keeps_the_held_point_still(sim):
-    place = np.array([0.06, -0.13, 0.003])
+    # a move that drags point 10 about a centimetre (at (0.06, -0.13) only 3 mm: the rest was
+    # the cable springing back after the release, held or not)
+    place = np.array([0.08, -0.14, 0.003])
     moved = {}
     for hold in (False, True):
         sim.reset(OPEN_CABLE)
@@ -106,6 +108,37 @@ def test_a_tunnel_place_slides_the_cable_under_the_bridge(board, sim):
     sim.pick_and_place(points[2], under_bridge, place_tangent=np.array([0.0, 1.0, 0.0]))
     config = encode(sim.cable_points(), graph)
     assert any(graph.is_tunnel(v) for v in config.vertices), config.vertices
+
+
+# along the outer face (y = -0.03) of bridge_2's leg, which spans x 0.0575-0.0825, y -0.04..-0.03
+BY_BRIDGE_2_LEG = np.array([[0.07, -0.024, 0.003], [0.07, 0.05, 0.003], [0.0, 0.12, 0.003]])
+# beside bridge_1's west leg (x -0.10..-0.09, y -0.0625..-0.0375)
+BY_BRIDGE_1_LEG = np.array([[-0.104, -0.05, 0.003], [-0.16, -0.05, 0.003], [-0.16, 0.05, 0.003]])
+
+
+def test_contacts_take_the_fixtures_stiffness(sim):
+    # at equal priority MuJoCo would average it with the cable geoms' default (0.012 s)
+    sim.reset(OPEN_CABLE)
+    data = sim.data
+    assert data.ncon > 0
+    for k in range(data.ncon):
+        assert data.contact[k].solref[0] == pytest.approx(3 * sim.options.timestep_s)
+
+
+@pytest.mark.parametrize(
+    ("cable", "via", "place"),
+    [
+        (BY_BRIDGE_2_LEG, [(0.07, -0.026, 0.003)], (0.07, -0.06, 0.003)),
+        (BY_BRIDGE_1_LEG, [(-0.102, -0.05, 0.003)], (-0.07, -0.05, 0.003)),
+    ],
+    ids=["bridge_2", "bridge_1"],
+)
+def test_a_path_through_a_bridge_leg_leaves_the_cable_outside_it(board, sim, cable, via, place):
+    # the fingers pass straight through the 10 mm leg to under the deck; the cable cannot
+    _, graph = board
+    sim.reset(cable)
+    sim.pick_and_place(sim.cable_points()[0], np.array(place), via_m=[np.array(p) for p in via])
+    encode(sim.cable_points(), graph)  # raises when the cable is left in or through the leg
 
 
 def test_errors_are_polyroute_errors(sim):

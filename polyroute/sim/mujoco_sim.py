@@ -51,6 +51,9 @@ _REST_CHECK_STEPS = 10
 
 #: How far the fixtures that stand on the board reach into it in the model [m].
 ANCHOR_DEPTH_M = 0.01
+#: Time constant of the contacts with the board and the fixtures, in steps (MuJoCo's least is
+#: two; at two, trial 47 of seed 0 went unstable).
+CONTACT_TIMECONST_STEPS = 3
 
 #: Helper grippers that can hold the cable still during a pick and place.
 MAX_HOLDS = 2
@@ -265,9 +268,11 @@ class MujocoCableSimulator:
             geoms.append(f'<geom name="{name}.{k}" type="mesh" mesh="piece{k}" class="fixture"/>')
         pos, quat = _pos_quat(self._mj, self.T_world_board)
         fr = f"{c.friction} 0.005 0.0001"
-        # contacts with the board and fixtures as stiff as the step allows (time constant two
-        # steps, critically damped): the grasp cannot press a capsule into a fixture
-        stiff = f"{2 * o.timestep_s:.6g} 1"
+        # stiff contacts with the board and fixtures (time constant three steps, critically
+        # damped): the grasp cannot press a capsule into a fixture. The fixture class has the
+        # higher priority, so that its solref is the contact's: at equal priority MuJoCo
+        # averages the two geoms' (with the cable's default 0.02 s: 0.012 s, a quarter as stiff)
+        stiff = f"{CONTACT_TIMECONST_STEPS * o.timestep_s:.6g} 1"
         grasp = o.grasp_timeconst_s if o.grasp_timeconst_s is not None else 2 * o.timestep_s
         body = ""
         for k in reversed(range(n)):
@@ -297,7 +302,7 @@ class MujocoCableSimulator:
           tolerance="1e-6"/>
   <default>
     <default class="fixture">
-      <geom contype="2" conaffinity="1" friction="{fr}" solref="{stiff}"/>
+      <geom contype="2" conaffinity="1" priority="1" friction="{fr}" solref="{stiff}"/>
     </default>
     <default class="cable">
       <geom contype="1" conaffinity="0" density="{c.density_kg_m3}" friction="{fr}"/>
