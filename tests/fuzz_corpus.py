@@ -247,6 +247,8 @@ def small_scene(rng: random.Random) -> dict[str, Any]:
     """A small scene of 1-4 primitives with random, often degenerate, sizes (for decompose)."""
 
     def size() -> float:
+        if rng.random() < 0.1:  # degenerate: below the 1 mm a scene may hold
+            return rng.choice([10 ** rng.uniform(-9, -3), 1e-308, 5e-324])
         return rng.choice([10 ** rng.uniform(-3, -1), 10 ** rng.uniform(-3, -2.5), 1e-3, 0.02])
 
     board = rng.choice([0.05, 0.2, 10 ** rng.uniform(-2, 0)])
