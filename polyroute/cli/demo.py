@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             robot_plan = plan_robot(loaded, plan)
             from polyroute.robot import UR3
 
-            robot = UR3()
+            robot = UR3(T_world_base=loaded.scene.T_world_base)
             print()
             print(format_robot(robot_plan))
         except PolyrouteError as exc:

@@ -186,7 +186,10 @@ def plan_robot(loaded: LoadedScene, plan: ManipulationPlan) -> Any:
     from polyroute.robot import UR3, plan_motions
 
     return plan_motions(
-        UR3(), plan, loaded.scene, fixture_pieces=loaded.decomposition.fixture_pieces
+        UR3(T_world_base=loaded.scene.T_world_base),
+        plan,
+        loaded.scene,
+        fixture_pieces=loaded.decomposition.fixture_pieces,
     )
 
 
