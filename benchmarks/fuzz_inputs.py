@@ -8,8 +8,8 @@ worker that dies counts its case as another exception (a process crash). The tab
 
     surface | inputs | ok | PolyrouteError | other exceptions | hangs
 
-For ``plan --batch`` an input is a line: a line without exactly one answer, in order, or with
-an ``internal error`` answer, counts as another exception.
+For ``plan --batch`` an input is a line: a line (an empty one too) without exactly one answer,
+in order, or with an ``internal error`` answer, counts as another exception.
 """
 
 from __future__ import annotations
@@ -254,8 +254,6 @@ def _answers(text: str) -> dict[int, dict]:
 
 
 def _judge(line: bytes, answer: dict | None, crash: str | None) -> str:
-    if not line.strip(b" \t\r"):
-        return "ok" if answer is None else "other: an answer to a blank line"
     if answer is None:
         return crash or "other: line unanswered"
     if "error" in answer:

@@ -716,4 +716,8 @@ BATCH_CORPUS: list[tuple[str, bytes]] = [
     ("a 10^5 x 10^5 plan", json.dumps({"current": [1] * 10**5, "goal": [2] * 10**5}).encode()),
     ("a NUL byte", b'{"current": [1],\x00 "goal": [1]}'),
     ("a lone surrogate", b'{"current": [1], "goal": [1], "id": "\\ud800"}'),
+    ("an empty line", b""),
+    ("a blank line", b" \t "),
+    ("a lone CR", b"\r"),
+    ("a form feed", b"\x0c"),
 ]

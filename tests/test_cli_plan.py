@@ -84,17 +84,18 @@ def test_batch(tmp_path, capsys):
     assert cli.main(["plan", "--batch", str(path)]) == 1
     captured = capsys.readouterr()
     out = [json.loads(x) for x in captured.out.splitlines()]
-    assert [r["line"] for r in out] == [1, 2, 3, 5, 6, 7, 8, 9, 10]
+    assert [r["line"] for r in out] == list(range(1, 11))
     assert out[0]["cost"] == 0 and out[0]["reversed"]
     assert "not valid JSON" in out[1]["error"]
     assert "nan" in out[2]["error"].lower()
-    assert out[3]["id"] == "b" and "missing" in out[3]["error"]
-    assert "2.5 is not an integer" in out[4]["error"]
-    assert out[5]["id"] == 3 and out[5]["cost"] == 3 and out[5]["tunnels"] == [7]
-    assert "true or false" in out[6]["error"]
-    assert "unknown key" in out[7]["error"] and "tunnels" in out[7]["error"]
-    assert "JSON object" in out[8]["error"]
-    assert "7 case(s) failed" in captured.err
+    assert "an empty line holds no case; valid: one JSON object per line" in out[3]["error"]
+    assert out[4]["id"] == "b" and "missing" in out[4]["error"]
+    assert "2.5 is not an integer" in out[5]["error"]
+    assert out[6]["id"] == 3 and out[6]["cost"] == 3 and out[6]["tunnels"] == [7]
+    assert "true or false" in out[7]["error"]
+    assert "unknown key" in out[8]["error"] and "tunnels" in out[8]["error"]
+    assert "JSON object" in out[9]["error"]
+    assert "8 case(s) failed" in captured.err
 
 
 def test_batch_all_ok_from_stdin(monkeypatch, capsys):
@@ -103,3 +104,43 @@ def test_batch_all_ok_from_stdin(monkeypatch, capsys):
     assert cli.main(["plan", "--batch", "-"]) == 0
     out = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
     assert [r["cost"] for r in out] == [1, 0]
+
+
+def test_batch_last_line_needs_no_line_feed(monkeypatch, capsys):
+    # A final line feed ends the last line; it does not start an empty one.
+    for text in ('{"current": [1], "goal": [1]}', '{"current": [1], "goal": [1]}\n'):
+        monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(text.encode())))
+        assert cli.main(["plan", "--batch", "-"]) == 0
+        assert [json.loads(x)["line"] for x in capsys.readouterr().out.splitlines()] == [1]
+
+
+class _FailingInput(io.RawIOBase):
+    """A stdin whose second read fails with an OS error (a disk or pipe failing mid-batch)."""
+
+    def __init__(self) -> None:
+        self.reads = 0
+
+    def readline(self, size: int | None = -1) -> bytes:
+        self.reads += 1
+        if self.reads > 1:
+            raise OSError(5, "Input/output error")
+        return b'{"current": [1], "goal": [1]}\n'
+
+
+def test_batch_read_error_and_closed_stdin(monkeypatch, capsys):
+    monkeypatch.setattr("sys.stdin", _FailingInput())
+    assert cli.main(["plan", "--batch", "-"]) == 2
+    captured = capsys.readouterr()
+    assert [json.loads(x)["line"] for x in captured.out.splitlines()] == [1]
+    assert "cannot read stdin after line 1: [Errno 5] Input/output error" in captured.err
+    monkeypatch.setattr("sys.stdin", None)
+    assert cli.main(["plan", "--batch", "-"]) == 2
+    assert "cannot read stdin: stdin is closed" in capsys.readouterr().err
+
+
+def test_usage_errors_of_values(capsys):
+    assert cli.main(["plan", "--current=--", "--goal=-1"]) == 1
+    assert "--current: no vertices given" in capsys.readouterr().err
+    assert cli.main(["plan", "--batch", "-", "--max-cells", "0"]) == 2
+    assert cli.main(["plan", "--current", "1", "--goal", "1", "--max-cells", "-5"]) == 2
+    assert "--max-cells must be at least 1" in capsys.readouterr().err

@@ -311,6 +311,10 @@ def test_batch_corpus_every_line_answered_in_order(tmp_path, capsys, only_plan):
     )
     assert "not UTF-8" in errors["not UTF-8"]
     assert "NaN or Infinity" in errors["NaN id"]
+    assert "an empty line holds no case" in errors["an empty line"]
+    assert "an empty line holds no case" in errors["a lone CR"]
+    assert "a blank line holds no case" in errors["a blank line"]
+    assert "not valid JSON" in errors["a form feed"]
 
 
 def test_batch_cli_strings_and_exit_codes(tmp_path, capsys, only_plan):
@@ -318,9 +322,14 @@ def test_batch_cli_strings_and_exit_codes(tmp_path, capsys, only_plan):
         assert cli.main(["plan", "--current", text, "--goal", "1"]) == 1
         assert "valid: integers from -1 (outside)" in capsys.readouterr().err
     path = tmp_path / "ok.jsonl"
-    path.write_bytes(VALID + b"\n\n  \r\n" + VALID)  # blank lines: no case, no answer
+    path.write_bytes(VALID + b"\n\n  \r\n" + VALID)  # blank lines: an error record each
     code, out, _ = run_batch(path, capsys)
-    assert code == 0 and [r["line"] for r in out] == [1, 4]
+    assert code == 1 and [r["line"] for r in out] == [1, 2, 3, 4]
+    assert "an empty line holds no case" in out[1]["error"]
+    assert "a blank line holds no case" in out[2]["error"]
+    path.write_bytes(VALID + b"\n" + VALID)  # every line a plan: exit 0
+    code, out, _ = run_batch(path, capsys)
+    assert code == 0 and [r["line"] for r in out] == [1, 2]
     assert cli.main(["plan", "--batch", str(tmp_path)]) == 2  # a directory
     assert cli.main(["plan", "--batch", str(tmp_path / ("x" * 300))]) == 2
     assert "cannot read batch file" in capsys.readouterr().err
@@ -341,7 +350,9 @@ def test_batch_from_stdin_matches_the_file(tmp_path, capsys, only_plan, monkeypa
     assert cli.main(["plan", "--batch", "-"]) == 1
     from_stdin = [json.loads(row) for row in capsys.readouterr().out.splitlines()]
     assert from_stdin == from_file
-    assert [r["line"] for r in from_file] == [1, 2, 3, 5, 6]  # line 4 is a bare CR: blank
+    assert [r["line"] for r in from_file] == [1, 2, 3, 4, 5, 6]  # split at LF only
+    assert from_file[1]["cost"] == 0 and "not valid JSON" in from_file[2]["error"]  # CR inside
+    assert "an empty line" in from_file[3]["error"]  # line 4 is a bare CR
     command = [sys.executable, "-m", "polyroute", "plan", "--batch", "-"]
     done = subprocess.run(command, input=data, capture_output=True, timeout=120, check=False)
     assert done.returncode == 1
@@ -359,8 +370,7 @@ def test_fuzzed_batches_answer_every_line(seeds, only_plan, capsys):
         start = time.perf_counter()
         code, out, _ = run_batch(path, capsys)
         assert time.perf_counter() - start < CASE_LIMIT_S * len(lines)
-    expected = [k + 1 for k, line in enumerate(lines) if line.strip(b" \t\r")]
-    assert [r["line"] for r in out] == expected
+    assert [r["line"] for r in out] == list(range(1, len(lines) + 1))
     assert not any("internal error" in r.get("error", "") for r in out)
     assert code == (1 if any("error" in r for r in out) else 0)
 

@@ -195,7 +195,7 @@ def test_clip_walls_and_budgets():
 def test_scene_files_the_os_refuses(tmp_path):
     with pytest.raises(SceneError, match="name is too long"):
         load_scene(tmp_path / ("x" * 300))
-    with pytest.raises(SceneError, match="unknown scene"):
+    with pytest.raises(SceneNotFoundError):  # a NUL byte: no such path (nor a bundled name)
         load_scene(str(tmp_path / "a\x00b"))
     (tmp_path / "scene.toml").write_bytes(b"x = " + b"[" * 100_000)
     with pytest.raises(SceneError, match="not valid TOML"):

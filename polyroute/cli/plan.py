@@ -8,9 +8,13 @@ Batch (JSON Lines in, JSON Lines out, same order; ``-`` reads stdin)::
 
     polyroute plan --batch cases.jsonl
 
+Every batch line (split at line feeds only, for a file and stdin alike) gets exactly one output
+line, in order: a plan record, or an ``{"line": n, "error": ...}`` record for any bad line (an
+empty one included), and the batch goes on.
+
 Exit codes: 0 when every case was planned, 1 when a case failed (single mode: the error goes to
-stderr; batch mode: an ``{"line": n, "error": ...}`` record takes that case's place and the batch
-goes on), 2 on a usage error or an unreadable batch file. The formats are in ``docs/cli-plan.md``.
+stderr; batch mode: at least one error record), 2 on a usage error or a batch input that cannot
+be read. The formats are in ``docs/cli-plan.md``.
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ MAX_LINE_BYTES = 2**20
 
 #: What a blank line may hold (JSON's whitespace).
 JSON_SPACE = " \t\r\n"
+#: What a batch line must hold.
+ONE_CASE = 'valid: one JSON object per line, such as {"current": [-1, 1], "goal": [1, -1]}'
 
 _INTEGER = re.compile(r"[+-]?[0-9]{1,12}")
 
@@ -91,6 +97,9 @@ def run(args: argparse.Namespace) -> int:
     if args.current is None or args.goal is None:
         print("polyroute plan: error: give --current and --goal, or --batch", file=sys.stderr)
         return 2
+    if args.max_cells < 1:
+        print("polyroute plan: error: --max-cells must be at least 1", file=sys.stderr)
+        return 2
     current, goal = parse_vertices(args.current, "--current"), parse_vertices(args.goal, "--goal")
     check_size(current, goal, args.max_cells)
     plan = plan_route(
@@ -109,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
 
 def parse_vertices(text: str, name: str) -> list[int]:
     """Parse ``"-1 1 27"`` or ``"-1,1,27"`` into ints (ASCII digits, -1 to MAX_VERTEX)."""
+    if not isinstance(text, str):  # argparse gives [] for ``--current=--``
+        raise RoutingError(f"{name}: no vertices given; separate vertices by spaces or commas")
     out = []
     for token in re.split(r"[\s,]+", text.strip()):
         if not token:
@@ -176,17 +187,36 @@ def format_table(plan: EditPlan) -> str:
     return "\n".join(lines)
 
 
+class _ReadError(Exception):
+    """Reading the batch input failed after ``line`` lines (an OS error, not a bad line)."""
+
+    def __init__(self, line: int, cause: OSError) -> None:
+        super().__init__(f"after line {line}: {cause}")
+
+
 def _run_batch(args: argparse.Namespace) -> int:
+    if args.max_cells < 1:
+        print("polyroute plan: error: --max-cells must be at least 1", file=sys.stderr)
+        return 2
+    name = "stdin" if args.batch == "-" else f"batch file {args.batch}"
     try:
         if args.batch == "-":
-            source = getattr(sys.stdin, "buffer", sys.stdin)
-            failed = _write_batch(source, sys.stdout, keep_slack=args.keep_slack, args=args)
+            if sys.stdin is None:
+                raise OSError("stdin is closed")
+            source: BinaryIO | TextIO = getattr(sys.stdin, "buffer", sys.stdin)
         else:
-            with open(args.batch, "rb") as handle:
-                failed = _write_batch(handle, sys.stdout, keep_slack=args.keep_slack, args=args)
+            source = open(args.batch, "rb")
     except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
-        print(f"polyroute plan: error: cannot read batch file {args.batch}: {exc}", file=sys.stderr)
+        print(f"polyroute plan: error: cannot read {name}: {exc}", file=sys.stderr)
         return 2
+    try:
+        failed = _write_batch(source, sys.stdout, keep_slack=args.keep_slack, args=args)
+    except _ReadError as exc:
+        print(f"polyroute plan: error: cannot read {name} {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if args.batch != "-":
+            source.close()
     if failed:
         print(f"polyroute plan: {failed} case(s) failed", file=sys.stderr)
     return 1 if failed else 0
@@ -195,20 +225,28 @@ def _run_batch(args: argparse.Namespace) -> int:
 def batch_lines(source: BinaryIO | TextIO) -> Iterator[tuple[int, str | None, str]]:
     """``(number, text, problem)`` of each line of ``source``, split at line feeds only.
 
-    A bare CR stays inside its line, whether the batch comes from a file or stdin. ``text`` is
-    ``None`` and ``problem`` says why for a line longer than :data:`MAX_LINE_BYTES` (the rest
-    of it is skipped unread) or not UTF-8.
+    A bare CR stays inside its line, whether the batch comes from a file or stdin; the last
+    line needs no line feed. ``text`` is ``None`` and ``problem`` says why for a line longer
+    than :data:`MAX_LINE_BYTES` (the rest of it is skipped unread) or not UTF-8. An OS error
+    while reading raises :class:`_ReadError`.
     """
     newline = "\n" if isinstance(source, io.TextIOBase) else b"\n"
     number = 0
+
+    def read() -> bytes | str:
+        try:
+            return source.readline(MAX_LINE_BYTES + 1)
+        except OSError as exc:
+            raise _ReadError(number, exc) from exc
+
     while True:
-        raw = source.readline(MAX_LINE_BYTES + 1)
+        raw = read()
         if not raw:
             return
         number += 1
         if len(raw) > MAX_LINE_BYTES and not raw.endswith(newline):  # type: ignore[arg-type]
             while raw and not raw.endswith(newline):  # type: ignore[arg-type]
-                raw = source.readline(MAX_LINE_BYTES + 1)
+                raw = read()
             yield number, None, f"the line is longer than {MAX_LINE_BYTES:,} bytes"
             continue
         if isinstance(raw, bytes):
@@ -223,16 +261,17 @@ def batch_lines(source: BinaryIO | TextIO) -> Iterator[tuple[int, str | None, st
 def _write_batch(
     source: BinaryIO | TextIO, out: TextIO, *, keep_slack: bool, args: argparse.Namespace | None
 ) -> int:
-    """Plan every non-blank line, one output line each, in order; returns the failed count."""
+    """Answer every line, one output line each, in order; returns the count of error records."""
     max_cells = getattr(args, "max_cells", MAX_CELLS)
     failed = 0
     for number, line, problem in batch_lines(source):
-        if line is not None and not line.strip(JSON_SPACE):
-            continue  # a blank line: no case, no answer
         case: Any = None
         try:
             if line is None:
                 raise RoutingError(problem)
+            if not line.strip(JSON_SPACE):
+                kind = "an empty line" if not line.strip("\r\n") else "a blank line"
+                raise RoutingError(f"{kind} holds no case; {ONE_CASE}")
             case = bounded_json.loads(line, what="case", error=RoutingError)
             record = {
                 "line": number,
@@ -265,7 +304,7 @@ def _echo_id(case: Any) -> dict[str, Any]:
 
 def _batch_case(case: Any, *, keep_slack: bool, max_cells: int) -> dict[str, Any]:
     if not isinstance(case, dict):
-        raise RoutingError(f"a case must be a JSON object, got {type(case).__name__}")
+        raise RoutingError(f"a case must be a JSON object, got {_shown(case)}; {ONE_CASE}")
     unknown = sorted(set(case) - set(CASE_KEYS))
     if unknown:
         raise RoutingError(f"unknown key(s) {unknown}; valid keys: {', '.join(CASE_KEYS)}")
