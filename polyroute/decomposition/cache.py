@@ -10,13 +10,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from polyroute.atomic_write import atomic_file
 from polyroute.decomposition.base import ConvexCell, Decomposition
 from polyroute.errors import CacheError
 
@@ -127,11 +127,9 @@ def save(path: Path, decomposition: Decomposition) -> None:
     arrays["checksum"] = np.frombuffer(_checksum(arrays).encode(), dtype=np.uint8)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
-        with os.fdopen(fd, "wb") as handle:
+        with atomic_file(path, binary=True, error=CacheError) as handle:
             np.savez(handle, **arrays)
-        os.replace(tmp_name, path)
-    except OSError as exc:
+    except (OSError, CacheError) as exc:
         raise CacheError(
             f"cannot write the decomposition cache at {path.parent}: {exc}; set "
             f"{CACHE_ENV} to a writable folder or pass cache=False"

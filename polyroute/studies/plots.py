@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from polyroute.atomic_write import atomic_file
 from polyroute.errors import BackendMissingError
-from polyroute.studies.records import TrialRecord
+from polyroute.studies.records import StudyError, TrialRecord
 
 #: File names of the plots in a study folder.
 PLOTS = {
@@ -52,7 +53,7 @@ def write_plots(records: Sequence[TrialRecord], out_dir: str | Path) -> dict[str
     ax.set_title("Actions per matched trial")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / PLOTS["actions"], dpi=110)
+    _save(fig, out / PLOTS["actions"])
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -70,7 +71,7 @@ def write_plots(records: Sequence[TrialRecord], out_dir: str | Path) -> dict[str
     ax.set_title("Planning time per routing step")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / PLOTS["planning_time"], dpi=110)
+    _save(fig, out / PLOTS["planning_time"])
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -88,6 +89,12 @@ def write_plots(records: Sequence[TrialRecord], out_dir: str | Path) -> dict[str
     ax.set_title("Actions against the start's edit distance")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / PLOTS["actions_vs_distance"], dpi=110)
+    _save(fig, out / PLOTS["actions_vs_distance"])
     plt.close(fig)
     return dict(PLOTS)
+
+
+def _save(fig: object, path: Path) -> None:
+    """Write ``fig`` as a PNG atomically (a killed or failed write leaves no torn plot)."""
+    with atomic_file(path, binary=True, error=StudyError) as handle:
+        fig.savefig(handle, format="png", dpi=110)  # type: ignore[attr-defined]

@@ -16,7 +16,7 @@ from polyroute.viz.errors import BrowserNotFoundError, ViewerError
 
 _EXPORTS = {
     "SceneViewer": "polyroute.viz.viewer",
-    "write_atomic": "polyroute.viz.viewer",
+    "write_atomic": "polyroute.atomic_write",
     "add_scene": "polyroute.viz.export",
     "write_scene_html": "polyroute.viz.export",
     "SceneOptions": "polyroute.viz.export",

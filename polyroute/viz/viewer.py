@@ -20,7 +20,6 @@ from __future__ import annotations
 import base64
 import json
 import os
-import tempfile
 import uuid
 import warnings
 from collections.abc import Iterator
@@ -30,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from polyroute.atomic_write import write_atomic
 from polyroute.backends import import_meshcat
 from polyroute.viz.errors import ViewerError
 
@@ -270,37 +270,7 @@ class SceneViewer:
         """
         target = Path(path)
         html = self.static_html(title=title)
-        return write_atomic(target, html)
-
-
-def write_atomic(target: Path, text: str) -> Path:
-    """Write ``text`` to ``target`` through a temporary file in the same folder and a rename.
-
-    A failure at any point leaves ``target`` as it was and removes the temporary file.
-
-    Raises:
-        ViewerError: the folder is missing or not writable.
-    """
-    folder = target.parent if str(target.parent) else Path(".")
-    if not folder.is_dir():
-        raise ViewerError(f"cannot write {str(target)!r}: folder {str(folder)!r} does not exist")
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise ViewerError(f"cannot write into {str(folder)!r}: {exc}") from exc
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp_name, 0o644)
-        os.replace(tmp_name, target)
-    except BaseException as exc:
-        Path(tmp_name).unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise ViewerError(f"cannot write {str(target)!r}: {exc}") from exc
-        raise
-    return target
+        return write_atomic(target, html, error=ViewerError)
 
 
 def _split(path: str) -> list[str]:
