@@ -11,6 +11,7 @@ the perception tolerance is an :class:`~polyroute.errors.EncodingError` naming w
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -135,6 +136,26 @@ class EncodeOptions:
     tol: Tolerances = TOL
     fast_path: bool = True
 
+    def __post_init__(self) -> None:
+        """Refuse values of the wrong type or range with an :class:`EncodingError`."""
+        spacing, depth = self.spacing_m, self.max_refine_depth
+        if not _real(spacing) or not (math.isfinite(spacing) and spacing > 0):
+            raise EncodingError(f"spacing_m must be a positive finite number [m], got {spacing!r}")
+        if (
+            not isinstance(depth, numbers.Integral)
+            or isinstance(depth, bool)
+            or not 0 <= depth <= 64
+        ):
+            raise EncodingError(f"max_refine_depth must be an integer from 0 to 64, got {depth!r}")
+        for name in ("reduce_slack", "fast_path"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise EncodingError(f"{name} must be True or False, got {getattr(self, name)!r}")
+
+
+def _real(value: object) -> bool:
+    """Whether ``value`` is a real number (not a boolean)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
 
 _DEFAULT_OPTIONS = EncodeOptions()
 
@@ -150,8 +171,9 @@ def resample(points_m: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.nda
     if count < 0:
         length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
         raise EncodingError(
-            f"a {length:.3f} m cable at spacing {spacing_m} m needs {-count} samples, above the "
-            f"limit of {MAX_SAMPLES}; use a larger spacing_m"
+            f"a {length:.3f} m cable at spacing {spacing_m} m needs "
+            f"{math.ceil(length / spacing_m) + 1} samples, above the limit of {MAX_SAMPLES}; "
+            f"use a larger spacing_m"
         )
     return samples, arc
 
@@ -176,6 +198,8 @@ def encode(
         EncodingError: malformed points, or the cable passes through a fixture.
     """
     options = options or _DEFAULT_OPTIONS
+    if not isinstance(options, EncodeOptions):
+        raise EncodingError(f"options must be an EncodeOptions, got {type(options).__name__}")
     if not (math.isfinite(options.spacing_m) and options.spacing_m > 0):
         raise EncodingError(f"spacing_m must be a positive number, got {options.spacing_m}")
     locator = locator or locator_for(graph, options.method)

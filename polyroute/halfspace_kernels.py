@@ -360,9 +360,10 @@ def resample_polyline(
     length = arc[n - 1]
     if not (length > 0 and length < np.inf):  # NaN or infinite coordinates make it non-finite
         return np.empty((0, 3)), np.empty(0), 0
-    count = max(int(np.ceil(length / spacing_m)) + 1, 2)
-    if count > max_samples:
-        return np.empty((0, 3)), np.empty(0), -count
+    needed = np.ceil(length / spacing_m) + 1.0  # a float: a huge count overflows no int
+    if needed > max_samples:
+        return np.empty((0, 3)), np.empty(0), -int(min(needed, 9.0e18))
+    count = max(int(needed), 2)
     samples = np.empty((count, 3))
     s = np.empty(count)
     step = length / (count - 1)
