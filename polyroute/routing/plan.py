@@ -22,6 +22,9 @@ Op = Literal["keep", "replace", "remove", "insert"]
 #: under ~60 us, and a process that only makes such plans is spared numba's one-off import and
 #: cache load (about 0.6 s, see docs/routing.md).
 PYTHON_MAX_CELLS = 64
+#: Most alignment cells, (len(current) + 1) * (len(goal) + 1) before slack reduction, of one
+#: plan: the backtrace keeps about a byte a cell (100 MB), a plan this size takes ~2 s.
+MAX_CELLS = 100_000_000
 
 
 class GraphLike(Protocol):
@@ -275,7 +278,8 @@ def plan_route(
         The plan; ``plan.actions`` replayed on ``plan.current`` give ``plan.goal``.
 
     Raises:
-        RoutingError: an entry is not an integer, is NaN or below -1, or is unknown to ``graph``.
+        RoutingError: an entry is not an integer, is NaN or below -1, or is unknown to ``graph``;
+            or the plan exceeds :data:`MAX_CELLS` alignment cells.
     """
     cur, gol, tunnel_set, cost, rev, steps = _plan(
         current, goal, tunnels, directed, reduce_slack, graph, backtrace=True
@@ -310,6 +314,12 @@ def _plan(
     something do the checks and the reduction run here, and the plan is made again.
     """
     cur, gol, tunnel_set, limit = _validated(current, goal, tunnels, graph)
+    if (len(cur) + 1) * (len(gol) + 1) > MAX_CELLS:
+        raise RoutingError(
+            f"a {len(cur)} x {len(gol)} plan needs {(len(cur) + 1) * (len(gol) + 1):,} alignment "
+            f"cells, over the limit of {MAX_CELLS:,} (polyroute.routing.plan.MAX_CELLS, ~1 byte "
+            f"and ~20 ns a cell); raise it there for longer configurations"
+        )
     junctions = getattr(graph, "junctions", None) if slack else None
     if junctions:  # the kernels' screen knows palindromes only: reduce here
         cur, gol = _checked(graph, cur, gol, False, limit)
