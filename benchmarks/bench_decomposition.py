@@ -18,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from machine import describe  # noqa: E402
 
 from polyroute.decomposition import decompose  # noqa: E402
+from polyroute.errors import DecompositionError  # noqa: E402
 from polyroute.graph import build_graph  # noqa: E402
 from polyroute.scene import available_scenes, load_scene  # noqa: E402
 
@@ -42,12 +43,18 @@ def main() -> None:
                 for k in range(repeats):
                     folder = Path(tmp) / f"run{k}"
                     t = time.perf_counter()
-                    d = decompose(scene, backend=backend, cache_dir=folder)
+                    try:
+                        d = decompose(scene, backend=backend, cache_dir=folder)
+                    except DecompositionError as exc:
+                        print(f"{name:<12} {backend:<8} refused: {str(exc)[:60]}...")
+                        break
                     cold.append(time.perf_counter() - t)
                     for _ in range(5):
                         t = time.perf_counter()
                         decompose(scene, backend=backend, cache_dir=folder)
                         cached.append(time.perf_counter() - t)
+            if not cold:
+                continue
             t = time.perf_counter()
             build_graph(d, scene)
             graph_ms = (time.perf_counter() - t) * 1e3

@@ -100,3 +100,28 @@ def write_stacked_and_covered(folder: Path) -> Path:
     ]
     (folder / "scene.toml").write_text(text + "\n".join(fixtures))
     return folder
+
+
+#: Width of the gaps between the near-miss fixtures: far too narrow for a cable [m].
+NEAR_MISS_GAP_M = 3e-4
+
+
+def write_near_misses(folder: Path) -> Path:
+    """Fixtures that almost touch: two posts-as-boxes a slot of 0.3 mm apart, a tall block 0.3 mm
+    from a low step, and a roof plate whose edge stops 0.3 mm short of a wall's. Primitives only:
+    the gaps are real geometry that no cable fits into, so no cell may be that thin.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    g = NEAR_MISS_GAP_M
+    text = _header("near_misses", (0.11, 0.07), 0.04)
+    fixtures = [
+        _box("slot_a", [-0.045, -0.02, 0.0], [-0.035, 0.02, 0.03]),
+        _box("slot_b", [-0.035 + g, -0.02, 0.0], [-0.025, 0.02, 0.03]),
+        _box("tall", [-0.005, -0.02, 0.0], [0.005, 0.0, 0.03]),
+        _box("step", [0.005 + g, -0.02, 0.0], [0.02, 0.0, 0.005]),
+        _box("wall", [0.025, 0.005, 0.0], [0.045, 0.009, 0.015]),
+        _box("roof", [0.025, 0.009 + g, 0.015], [0.045, 0.03, 0.019]),
+        _box("wall_far", [0.025, 0.026, 0.0], [0.045, 0.03, 0.015]),
+    ]
+    (folder / "scene.toml").write_text(text + "\n".join(fixtures))
+    return folder

@@ -21,13 +21,10 @@ from conftest import taken
 
 SCENES = available_scenes()
 
-_SLIVERS = "issue 13 item 1: slivers (cells thinner than 1 mm) are not merged or cut away"
 _SLACK = "issue 13 item 4: slack reduction keeps loops that enclose no fixture"
 
 #: (backend, scene, check) -> the issue 13 item that makes the check fail today.
 KNOWN: dict[tuple[str, str, str], str] = {
-    ("corners", "two_level", "thin"): _SLIVERS,
-    ("layered", "two_level", "thin"): _SLIVERS,
     ("coacd", "two_level", "pairs"): (
         "issue 13 item 1: a cable through the L-shaped tunnel is refused: a sliver cut away "
         "there leaves a gap no cell holds (the encoder names it), so cells 9 and 26 are apart"

@@ -34,23 +34,26 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon, box
 
 from polyroute.decomposition import tunnels
+from polyroute.decomposition.arrangement import Footprint
+from polyroute.decomposition.arrangement import footprints as piece_footprints
+from polyroute.decomposition.arrangement import regions as free_regions
 from polyroute.decomposition.base import ConvexCell
 from polyroute.decomposition.faithful import SNAP_M, check_portals, faithful_cell, violations
-from polyroute.decomposition.layered import (
-    _cell_order,
-    _convex_partition,
-    _Footprint,
-    _footprints,
-    _hertel_mehlhorn,
-    _prism,
-    _regions,
-    refuse_prism_loss,
+from polyroute.decomposition.layered import refuse_prism_loss
+from polyroute.decomposition.partition import (
+    GRID_M,
+    cell_order,
+    convex_partition,
+    hertel_mehlhorn,
+    prism,
+    snap_to_grid,
 )
+from polyroute.decomposition.thin_parts import NOISE_AREA_M2
 from polyroute.errors import DecompositionError
 from polyroute.progress import ProgressCallback, no_progress
 from polyroute.scene import WorkCell
 
-VERSION = "2"
+VERSION = "3"
 #: Refinement levels of an obstacle: shrunk to its skeleton, to its convex hull, or cut exactly.
 SKELETON, HULL, EXACT = 0, 1, 2
 
@@ -69,6 +72,7 @@ class CornersOptions:
         floor_tol_m: a piece this close to the board, or to the top of a standing piece,
             rests on it [m].
         min_interval_m: free gaps thinner than this are dropped in the exact area [m].
+        min_cell_width_m: faces of the exact area thinner than this join a neighbour [m].
         approx_grid_m: grid to which footprints of non-prism pieces are snapped outward [m].
         max_rounds: rounds of moving obstacles to the exact area before giving up.
         max_prism_loss_fraction: the free space the prisms of non-vertical pieces may drop,
@@ -81,6 +85,7 @@ class CornersOptions:
     max_point_aspect: float = 3.0
     floor_tol_m: float = 1e-4
     min_interval_m: float = 1e-4
+    min_cell_width_m: float = 1e-3
     approx_grid_m: float = 2e-4
     max_rounds: int = 64
     max_prism_loss_fraction: float = 1e-3
@@ -104,7 +109,7 @@ def decompose_corners(
     height = scene.work_height_m
     half_x, half_y = scene.board_size_m[0] / 2, scene.board_size_m[1] / 2
     board = box(-half_x, -half_y, half_x, half_y)
-    footprints, prism_loss = _footprints(pieces, height, options.approx_grid_m)
+    footprints, prism_loss = piece_footprints(pieces, height, options.approx_grid_m)
     refuse_prism_loss(scene, prism_loss, options.max_prism_loss_fraction, "corners")
     standing = _standing(footprints, options.floor_tol_m)
     covered = shapely.union_all(
@@ -115,11 +120,7 @@ def decompose_corners(
         for f, s in zip(footprints, standing, strict=True)
         if s and f.z_hi >= options.min_obstacle_height_m
     ]
-    components = (
-        [c for c in shapely.get_parts(shapely.union_all(tall)) if isinstance(c, Polygon)]
-        if tall
-        else []
-    )
+    components = _obstacle_components(tall, options.min_cell_width_m)
     # refinement level of each obstacle: its skeleton, its hull, or exact
     level = {
         k: EXACT if c.distance(board.exterior) <= SNAP_M or c.intersects(covered) else SKELETON
@@ -149,19 +150,19 @@ def decompose_corners(
     progress("corners: convex partition", 0.5)
     obstacle_union = shapely.union_all([components[k] for k in coarse])
     skeleton_xy = {tuple(np.round(p, 12)) for k in coarse for p in skeletons[k][0]}
-    polygons = _hertel_mehlhorn(
+    polygons = hertel_mehlhorn(
         triangles, accept=lambda xy: faithful_cell(xy, obstacle_union, skeleton_xy)
     )
     check_portals(polygons, obstacle_union)
     shadows = tunnels.overhangs(pieces, floor_z_m=0.0, auto_tunnels=options.auto_tunnels)
     material = [piece for _, piece in pieces]
     cells, open_flags = tunnels.reflag(
-        [_prism(p, 0.0, height, False) for p in polygons], shadows, material=material
+        [prism(p, 0.0, height, False) for p in polygons], shadows, material=material
     )
     exact_cells, dropped_m3 = _exact_cells(exact_area, footprints, height, options)
     exact_cells, exact_flags = tunnels.reflag(exact_cells, shadows)
     cells.extend(exact_cells)
-    cells.sort(key=_cell_order)
+    cells.sort(key=cell_order)
     cells = [_relabel(c, k) for k, c in enumerate(cells)]
     progress("corners: cells", 1.0)
     report = {
@@ -184,7 +185,7 @@ def decompose_corners(
     return cells, report
 
 
-def _standing(footprints: list[_Footprint], floor_tol_m: float) -> list[bool]:
+def _standing(footprints: list[Footprint], floor_tol_m: float) -> list[bool]:
     """Which pieces rest on the board or on standing pieces (no free space right under them)."""
     order = sorted(range(len(footprints)), key=lambda k: footprints[k].z_lo)
     standing = [False] * len(footprints)
@@ -203,11 +204,28 @@ def _standing(footprints: list[_Footprint], floor_tol_m: float) -> list[bool]:
     return standing
 
 
+def _obstacle_components(outlines: list[Polygon], min_width_m: float) -> list[Polygon]:
+    """Connected obstacles: footprints closer than ``min_width_m`` are one, gap filled.
+
+    No cable passes between them, and a gap that thin would only make sliver cells.
+    """
+    if not outlines:
+        return []
+    union = shapely.union_all(outlines)
+    closed = union.buffer(min_width_m / 2, join_style="mitre").buffer(
+        -min_width_m / 2, join_style="mitre"
+    )
+    gaps = [g for g in shapely.get_parts(closed.difference(union)) if g.area > NOISE_AREA_M2]
+    if gaps:
+        union = snap_to_grid(shapely.union_all([union, *gaps]), GRID_M)
+    return [c for c in shapely.get_parts(union) if isinstance(c, Polygon)]
+
+
 def _skeletons(
     components: list[Polygon],
     coarse: list[int],
     level: dict[int, int],
-    footprints: list[_Footprint],
+    footprints: list[Footprint],
     standing: list[bool],
     options: CornersOptions,
 ) -> tuple[dict[int, tuple[list[np.ndarray], list[tuple[int, int]]]], set[int]]:
@@ -343,7 +361,7 @@ def _triangulate(
 
 
 def _exact_cells(
-    exact_area: object, footprints: list[_Footprint], height: float, options: CornersOptions
+    exact_area: object, footprints: list[Footprint], height: float, options: CornersOptions
 ) -> tuple[list[ConvexCell], float]:
     """Exact convex prisms of the free space over the exact area, one per free interval."""
     cells: list[ConvexCell] = []
@@ -352,12 +370,18 @@ def _exact_cells(
         if not isinstance(part, Polygon) or part.area <= 1e-12:
             continue
         try:
-            regions, dropped = _regions(part, footprints, height, options.min_interval_m)
+            arrangement = free_regions(
+                part,
+                footprints,
+                height,
+                min_interval_m=options.min_interval_m,
+                min_width_m=options.min_cell_width_m,
+            )
         except DecompositionError:
             continue  # fully occupied: no free space over this part
-        dropped_m3 += dropped
+        dropped_m3 += arrangement.dropped_m3
         by_interval: dict[tuple, list[Polygon]] = defaultdict(list)
-        for polygon, intervals in regions:
+        for polygon, intervals in arrangement.regions:
             for interval in intervals:
                 by_interval[interval].append(polygon)
         for (z_lo, z_hi, covered, under_tunnel), members in sorted(by_interval.items()):
@@ -365,8 +389,8 @@ def _exact_cells(
             for region in shapely.get_parts(shapely.union_all(members)):
                 if not isinstance(region, Polygon) or region.area <= 1e-12:
                     continue
-                for convex in _convex_partition(region, merge=True):
-                    cells.append(_prism(convex, z_lo, z_hi, is_tunnel))
+                for convex in convex_partition(region, merge=True):
+                    cells.append(prism(convex, z_lo, z_hi, is_tunnel))
     return cells, float(dropped_m3)
 
 
