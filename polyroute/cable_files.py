@@ -9,10 +9,12 @@ refused from its header, and every failure, an OS error on the path included, is
 from __future__ import annotations
 
 import errno
+import io
 import math
 import os
 import re
 import stat
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -51,7 +53,14 @@ def read_cable(path: str | os.PathLike[str]) -> np.ndarray:
             permission), the type is unknown, or the contents are malformed, not finite or
             beyond :data:`MAX_POINTS` / :data:`MAX_FILE_BYTES`.
     """
-    path = Path(path)
+    if not isinstance(path, str | os.PathLike):
+        raise EncodingError(
+            f"a cable file is a path (str or os.PathLike), got {type(path).__name__} {path!r:.60}"
+        )
+    try:
+        path = Path(path)
+    except TypeError as exc:  # an os.PathLike that returns bytes
+        raise EncodingError(f"cable file {path!r:.60} is not a valid path: {exc}") from None
     name = str(path)
     suffix = path.suffix.lower()
     if suffix not in CABLE_SUFFIXES:
@@ -198,33 +207,52 @@ def _read_npy(handle: BinaryIO, size: int, name: str) -> np.ndarray:
 
 
 def _csv_points(text: str, name: str) -> list[list[float]]:
-    rows = [
-        (number, line)
-        for number, line in enumerate(text.splitlines(), 1)
-        if line.strip() and not line.lstrip().startswith("#")
-    ]
-    if rows and not _is_numeric_row(rows[0][1]):
-        rows = rows[1:]  # a header row
-    if len(rows) > MAX_POINTS:
-        raise EncodingError(f"{name}: {len(rows):,} rows exceed the limit; valid: {_LIMITS}")
-    points = []
-    for number, line in rows:
-        values = [v.strip() for v in line.split(",")]
-        if len(values) != 3 or not all(_NUMBER.fullmatch(v) for v in values):
+    """The rows of a CSV cable; each line is split into at most 4 fields (a long one is cheap)."""
+    points: list[list[float]] = []
+    first = True
+    for number, line in enumerate(_lines(text, name), 1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        values = [v.strip() for v in line.split(",", 3)]
+        numeric = len(values) == 3 and all(_NUMBER.fullmatch(v) for v in values)
+        if first and not numeric and len(values) == 3:
+            first = False
+            continue  # a header row: 3 fields, not all numbers
+        first = False
+        if not numeric:
             shown = line if len(line) <= 80 else line[:77] + "..."
             raise EncodingError(
                 f"{name}: line {number} {shown!r} is not a row of 3 numbers; valid: x,y,z in "
                 f"metres, e.g. 0.1,-0.02,0.003"
             )
+        if len(points) == MAX_POINTS:
+            raise EncodingError(f"{name}: more than {MAX_POINTS:,} rows; valid: {_LIMITS}")
         points.append([float(v) for v in values])
     return points
 
 
-def _is_numeric_row(row: str) -> bool:
-    return all(_NUMBER.fullmatch(v.strip()) for v in row.split(","))
+def _lines(text: str, name: str) -> Iterator[str]:
+    """The lines of ``text``, split at LF, CR and CRLF, one at a time.
+
+    Refused up front: more lines than :data:`MAX_POINTS` rows and a few comments need.
+    """
+    lines = text.count("\n") + text.count("\r") - text.count("\r\n")
+    if lines > MAX_POINTS + 10_000:
+        raise EncodingError(
+            f"{name}: {lines:,} lines, more than {MAX_POINTS:,} rows need; valid: {_LIMITS}"
+        )
+    for line in io.StringIO(text, newline=None):
+        yield line.rstrip("\n")
 
 
 def _json_points(text: str, name: str) -> list[Any]:
+    # Refused before parsing: more values than MAX_POINTS points hold (~80 bytes of Python
+    # objects each, a 256 MiB file of them would need gigabytes).
+    if text.count(",") > 3 * MAX_POINTS + 10_000:
+        raise EncodingError(
+            f"{name}: {text.count(','):,} JSON values, more than {MAX_POINTS:,} points of "
+            f"[x, y, z] hold; valid: {_LIMITS}"
+        )
     data = bounded_json.loads(text, what=name, error=EncodingError, max_depth=8)
     if isinstance(data, dict):
         if "points" not in data:

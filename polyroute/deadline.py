@@ -11,8 +11,11 @@ was scheduled but not yet raised is withdrawn.
 from __future__ import annotations
 
 import ctypes
+import numbers
 import threading
 from types import TracebackType
+
+from polyroute.errors import PolyrouteError
 
 _API = ("PyThreadState_SetAsyncExc", ctypes.pythonapi)
 #: Schedule an exception in a thread, and withdraw one (the same C function, NULL exception).
@@ -28,11 +31,29 @@ class TimeUp(BaseException):
     """
 
 
-class Deadline:
-    """Context manager: :class:`TimeUp` in this thread after ``seconds`` (``None``: never)."""
+class TimeLimitError(PolyrouteError, ValueError):
+    """A time limit that is not a positive number of seconds."""
 
-    def __init__(self, seconds: float | None) -> None:
-        self.seconds = seconds
+
+class Deadline:
+    """Context manager: :class:`TimeUp` in this thread after ``seconds`` (``None``: never).
+
+    Raises:
+        TimeLimitError: ``seconds`` is not ``None`` or a positive number (NaN, a boolean, a
+            string); ``name`` is how the message calls it.
+    """
+
+    def __init__(self, seconds: float | None, *, name: str = "time_limit_s") -> None:
+        if seconds is not None and (
+            not isinstance(seconds, numbers.Real)
+            or isinstance(seconds, bool)
+            or not seconds > 0  # NaN too
+        ):
+            raise TimeLimitError(
+                f"{name} must be a positive number of seconds (or None: no limit), got {seconds!r}"
+            )
+        # threading's timer takes at most TIMEOUT_MAX (~292 years): a longer one is none
+        self.seconds = None if seconds is None or seconds >= threading.TIMEOUT_MAX else seconds
         self._lock = threading.Lock()
         self._done = False
         self._fired = False
@@ -47,7 +68,7 @@ class Deadline:
     def __enter__(self) -> Deadline:
         self._thread_id = threading.get_ident()
         if self.seconds is not None:
-            self._timer = threading.Timer(max(self.seconds, 0.0), self._fire)
+            self._timer = threading.Timer(float(self.seconds), self._fire)
             self._timer.daemon = True
             self._timer.start()
         return self

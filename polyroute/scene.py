@@ -166,8 +166,14 @@ def resolve_scene_path(path_or_name: str | os.PathLike[str]) -> Path:
 
     Raises:
         SceneNotFoundError: no such file, folder or bundled name.
-        SceneError: the OS refuses the path (too long, no permission, a NUL byte).
+        SceneError: the OS refuses the path (too long, no permission, a NUL byte), or it is
+            not a ``str`` or ``os.PathLike``.
     """
+    if not isinstance(path_or_name, str | os.PathLike):
+        raise SceneError(
+            f"a scene is a path or a bundled name (str or os.PathLike), got "
+            f"{type(path_or_name).__name__} {path_or_name!r:.60}"
+        )
     try:
         candidate = Path(path_or_name)
         if candidate.is_file():
@@ -199,6 +205,8 @@ def load_scene(
             fixtures outside the work volume or inside each other.
     """
     limits = limits or DEFAULT_LIMITS
+    if not isinstance(limits, SceneLimits):
+        raise SceneError(f"limits must be a SceneLimits, got {type(limits).__name__}")
     path = resolve_scene_path(path_or_name)
     size = file_size(path, "scene file")
     if size > limits.max_scene_file_bytes:

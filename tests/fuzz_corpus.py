@@ -683,6 +683,9 @@ CABLE_CORPUS += [
     ("json ragged", "ragged.json", b"[[0, 0, 0], [1, 1]]"),
     ("a 300-character file name", "c" * 300 + ".csv", b"0,0,0\n1,1,1\n"),
     ("a directory", "folder.csv", None),
+    ("csv one line of 10^6 fields", "wide.csv", b"1," * 10**6 + b"1\n0,0,0\n"),
+    ("csv 3 million empty lines", "empty.csv", b"\n" * 3_000_000),
+    ("json 7 million values", "many.json", b"[" + b"0," * 7 * 10**6 + b"0]"),
 ]
 
 #: ``(label, current, goal)``: vertex entries that are not integers, or too large.
@@ -699,7 +702,26 @@ ROUTE_CORPUS: list[tuple[str, Any, Any]] = [
     ("NaN", [math.nan], [1]),
     ("nested", [[1]], [1]),
     ("float array", np.array([1.5, 2.0]), [1]),
+    ("a 10^5 x 10^5 plan", list(range(10**5)), list(range(10**5, 0, -1))),
 ]
+
+#: ``(label, EncodeOptions keyword arguments)``: option values of a wrong type or range.
+OPTIONS_CORPUS: list[tuple[str, dict[str, Any]]] = [
+    ("spacing_m is a string", {"spacing_m": "0.01"}),
+    ("spacing_m is a list", {"spacing_m": [0.01]}),
+    ("spacing_m is a boolean", {"spacing_m": True}),
+    ("spacing_m is 1e-300", {"spacing_m": 1e-300}),
+    ("max_refine_depth is 10^100", {"max_refine_depth": 10**100}),
+    ("max_refine_depth is a string", {"max_refine_depth": "3"}),
+    ("max_refine_depth is a float", {"max_refine_depth": 1e9}),
+    ("reduce_slack is None", {"reduce_slack": None}),
+]
+
+#: ``(label, path-like argument)`` of the readers: objects that are not paths.
+NOT_PATHS: list[tuple[str, Any]] = [("None", None), ("an int", 5), ("bytes", b"nist_board")]
+
+#: ``time_limit_s`` values that are not a positive number of seconds.
+BAD_TIME_LIMITS: list[Any] = [math.nan, -1.0, 0, "5", True]
 
 #: ``(label, line)`` of the batch CLI, each a class of bad line.
 BATCH_CORPUS: list[tuple[str, bytes]] = [

@@ -138,7 +138,11 @@ def test_decompose_stops_at_its_time_limit(tmp_path, monkeypatch):
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize(("label", "name", "data"), fuzz_corpus.CABLE_CORPUS, ids=lambda x: x)
+@pytest.mark.parametrize(
+    ("label", "name", "data"),
+    fuzz_corpus.CABLE_CORPUS,
+    ids=[c[0] for c in fuzz_corpus.CABLE_CORPUS],
+)
 def test_cable_corpus_is_refused_without_allocating(label, name, data, tmp_path):
     path = tmp_path / name
     try:
@@ -177,6 +181,9 @@ def test_cable_errors_name_their_class(tmp_path):
         "json booleans": r"is not \[x, y, z\] of 3 numbers",
         "a 300-character file name": "the name is too long",
         "a directory": "is a directory",
+        "csv one line of 10^6 fields": "line 1 .* is not a row of 3 numbers",
+        "csv 3 million empty lines": "3,000,000 lines, more than 2,000,000 rows need",
+        "json 7 million values": "7,000,000 JSON values, more than 2,000,000 points",
     }
     for label, fragment in expected.items():
         name, data = corpus[label]
@@ -187,6 +194,14 @@ def test_cable_errors_name_their_class(tmp_path):
             path.write_bytes(data)
         with pytest.raises(EncodingError, match=fragment):
             read_cable(path)
+
+
+@pytest.mark.parametrize(("label", "value"), fuzz_corpus.NOT_PATHS, ids=lambda x: str(x))
+def test_readers_refuse_what_is_not_a_path(label, value):
+    with pytest.raises(EncodingError, match=r"a cable file is a path \(str or os.PathLike\)"):
+        read_cable(value)
+    with pytest.raises(SceneError, match=r"a scene is a path or a bundled name"):
+        load_scene(value)
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root reads any file")
@@ -219,6 +234,31 @@ def nist_graph(cache_dir):
     return build_graph(decompose(scene, backend="corners", cache_dir=cache_dir), scene)
 
 
+@pytest.mark.parametrize(("label", "options"), fuzz_corpus.OPTIONS_CORPUS, ids=lambda x: str(x))
+def test_options_corpus_is_refused(label, options, nist_graph):
+    points = np.array([[-0.25, 0.0, 0.02], [0.25, 0.0, 0.02]])
+    with pytest.raises(EncodingError, match=r"must be|samples, above the limit"):
+        encode(points, nist_graph, options=EncodeOptions(**options))
+
+
+def test_huge_cable_is_refused_not_sampled_at_its_ends(nist_graph):
+    # length / spacing beyond int64 once overflowed into a 2-sample cable
+    points = np.array([[-1e17, 0.0, 0.02], [1e17, 0.0, 0.02]])
+    with pytest.raises(EncodingError, match="samples, above the limit of 2000000"):
+        encode(points, nist_graph)
+    with pytest.raises(EncodingError, match="options must be an EncodeOptions"):
+        encode(points, nist_graph, options={"spacing_m": 0.01})
+
+
+@pytest.mark.parametrize("seconds", fuzz_corpus.BAD_TIME_LIMITS, ids=repr)
+def test_bad_time_limits_are_refused(seconds):
+    from polyroute.decomposition import decompose
+
+    scene = load_scene("nist_board")
+    with pytest.raises(PolyrouteError, match="time_limit_s must be a positive number of seconds"):
+        decompose(scene, backend="layered", cache=False, time_limit_s=seconds)
+
+
 @pytest.mark.timeout(300)
 @FUZZ
 @given(seed=SEEDS)
@@ -226,7 +266,7 @@ def test_fuzzed_points_encode_or_raise(seed, nist_graph):
     rng = random.Random(seed)
     options = fuzz_corpus.encode_options(rng)
     points = fuzz_corpus.points_case(rng)
-    configuration = bounded(encode, points, nist_graph, options=EncodeOptions(**options))
+    configuration = bounded(lambda: encode(points, nist_graph, options=EncodeOptions(**options)))
     if configuration is not None:
         assert all(type(v) is int for v in configuration.vertices)
 
@@ -240,8 +280,10 @@ def test_route_corpus(label, current, goal):
         plan = plan_route(current, goal)
         assert all(type(v) is int for v in plan.current)
         return
+    start = time.perf_counter()
     with pytest.raises(RoutingError):
         plan_route(current, goal)
+    assert time.perf_counter() - start < CASE_LIMIT_S
 
 
 ENTRY = st.one_of(
