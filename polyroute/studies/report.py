@@ -122,21 +122,42 @@ def progress_markdown(records: Sequence[TrialRecord]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print the Markdown report of the study folder given as the only argument."""
-    args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1:
-        sys.stderr.write("usage: python -m polyroute.studies.report STUDY_DIR\n")
-        return 2
-    path = Path(args[0]) / SUMMARY_FILE
+    """Print the Markdown report of a study folder (``--help`` for the usage)."""
+    import argparse
+
+    from polyroute.cli.pipes import run_piped
+
+    parser = argparse.ArgumentParser(
+        prog="python -m polyroute.studies.report",
+        description="Print a study's summary (summary.json) and, when it has trials.jsonl, "
+        "how each decision changed the distance to the goal, as Markdown tables.",
+    )
+    parser.add_argument("study_dir", metavar="STUDY_DIR", type=Path, help="the study folder")
+    args = parser.parse_args(argv)
+    return run_piped(lambda: _report(args.study_dir))
+
+
+def _report(folder: Path) -> int:
+    path = folder / SUMMARY_FILE
     try:
-        summary = json.loads(path.read_text())
-        sys.stdout.write(summary_markdown(summary))
-        records = read_records(Path(args[0]) / TRIALS_FILE)
-        if records:
-            sys.stdout.write("\n" + progress_markdown(records))
-    except (OSError, json.JSONDecodeError, StudyError) as exc:
+        summary = json.loads(path.read_text(encoding="utf-8"))
+        text = summary_markdown(summary)
+        records = read_records(folder / TRIALS_FILE)
+    except OSError as exc:
+        sys.stderr.write(f"polyroute: cannot report {path}: {exc.strerror or exc}\n")
+        return 1
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        sys.stderr.write(
+            f"polyroute: cannot report {path}: not valid JSON ({exc}); the study did not finish "
+            f"writing it: run the study again with --resume to write it anew\n"
+        )
+        return 1
+    except StudyError as exc:
         sys.stderr.write(f"polyroute: cannot report {path}: {exc}\n")
         return 1
+    sys.stdout.write(text)
+    if records:
+        sys.stdout.write("\n" + progress_markdown(records))
     return 0
 
 
