@@ -58,7 +58,13 @@ def worker_context(options: StudyOptions) -> _Context:
     from polyroute.sim.scenarios import hand_made_goals
 
     scene = load_scene(options.scene)
-    decomposition = decompose(scene, backend=options.backend, cache_dir=options.cache_dir)
+    decomposition = decompose(
+        scene,
+        backend=options.backend,
+        cache=options.cache,
+        cache_dir=options.cache_dir,
+        time_limit_s=options.time_limit_s,
+    )
     graph = build_graph(decomposition, scene)
     simulator = make_simulator(
         scene,

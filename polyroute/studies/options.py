@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from polyroute.decomposition import DEFAULT_TIME_LIMIT_S
 from polyroute.sim import ENGINES
 from polyroute.sim.base import CableParams, SimOptions
 from polyroute.studies.policies import POLICIES, TUNNEL_COSTS, PolicyError
@@ -33,6 +34,8 @@ class StudyOptions:
             the paper's second and third arm would (off by default: see docs/studies.md).
         backend: decomposition backend.
         cache_dir: decomposition cache folder (``None``: the default).
+        cache: read and write the decomposition cache (``False``: every worker decomposes).
+        time_limit_s: stop a decomposition after this long [s].
         engine: cable simulator, ``mujoco`` (physics) or ``kinematic`` (a pick and place does
             what it says; see docs/simulation.md).
     """
@@ -51,6 +54,8 @@ class StudyOptions:
     backend: str = "auto"
     cache_dir: str | None = None
     engine: str = "mujoco"
+    cache: bool = True
+    time_limit_s: float = DEFAULT_TIME_LIMIT_S
 
     def __post_init__(self) -> None:
         for name in self.policies:

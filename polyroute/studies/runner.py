@@ -11,17 +11,18 @@ context, each worker building its scene, graph and simulator once), or on a Dask
 from __future__ import annotations
 
 import json
+import logging
 import os
 import platform
 import time
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from polyroute.atomic_write import write_atomic
 from polyroute.errors import PolyrouteError
 from polyroute.studies.loop import closed_loop, run_task, run_trial, worker_context
 from polyroute.studies.options import StudyOptions, TrialSpec, trial_specs, variant_name
@@ -35,6 +36,7 @@ from polyroute.studies.records import (
     read_records,
     summarize,
 )
+from polyroute.studies.workers import local_pool
 
 __all__ = [
     "StudyOptions",
@@ -128,13 +130,17 @@ def run_study(
         "run_wall_time_s": time.perf_counter() - started,
         "variants": variants,
     }
-    (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    _write_json(out / SUMMARY_FILE, summary)
     if plots:
         from polyroute.studies.plots import write_plots
 
         summary["plots"] = write_plots(read_records(out / TRIALS_FILE), out)
-        (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        _write_json(out / SUMMARY_FILE, summary)
     return summary
+
+
+def _write_json(path: Path, document: dict[str, Any]) -> None:
+    write_atomic(path, json.dumps(document, indent=2) + "\n", error=StudyError)
 
 
 def _replace_hand_made(options: StudyOptions) -> StudyOptions:
@@ -147,15 +153,17 @@ def _check_folder(out: Path, options: StudyOptions, resume: bool) -> None:
     study = out / STUDY_FILE
     trials = out / TRIALS_FILE
     mine = options.to_json()
-    if study.is_file():
-        theirs = _with_defaults(json.loads(study.read_text(encoding="utf-8")))
-        same = {k: v for k, v in theirs.items() if k != "trials"} == {
-            k: v for k, v in mine.items() if k != "trials"
-        }
+    theirs = _read_study(study) if study.is_file() else None
+    if study.is_file() and theirs is None and resume:
+        _resume_without_options(out, options)
+    if theirs is not None:
+        theirs = _with_defaults(theirs)
+        same = _results_options(theirs) == _results_options(mine)
         if resume and not same:
             raise StudyError(
                 f"{out} holds a study with other options (see {study}); resume it with the same "
-                f"options (only --trials may grow) or use another --out folder"
+                f"options (only --trials may grow, the cache options may change) or use another "
+                f"--out folder"
             )
     has_results = trials.is_file() and trials.stat().st_size > 0
     if has_results and not resume:
@@ -163,7 +171,47 @@ def _check_folder(out: Path, options: StudyOptions, resume: bool) -> None:
             f"{out} already holds results ({trials.name}); pass --resume to continue that study "
             f"or choose another --out folder"
         )
-    study.write_text(json.dumps(mine, indent=2) + "\n", encoding="utf-8")
+    _write_json(study, mine)
+
+
+#: Options that do not change a trial's record: a resumed study may change them.
+_FREE_OPTIONS = frozenset({"trials", "cache", "cache_dir", "time_limit_s"})
+
+
+def _results_options(options: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in options.items() if k not in _FREE_OPTIONS}
+
+
+def _read_study(path: Path) -> dict[str, Any] | None:
+    """The options of a ``study.json``; ``None`` when it is empty or torn (a killed write)."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    except OSError as exc:
+        raise StudyError(f"cannot read {path}: {exc.strerror or exc}") from exc
+    return data if isinstance(data, dict) else None
+
+
+def _resume_without_options(out: Path, options: StudyOptions) -> None:
+    """Resume with a torn ``study.json``: keep the records, if they are of this study."""
+    records = read_records(out / TRIALS_FILE)
+    seeds = sorted({r.seed[0] for r in records if r.seed})
+    if seeds and seeds != [options.seed]:
+        raise StudyError(
+            f"{out / STUDY_FILE} is empty or torn and {TRIALS_FILE} holds trials of study seed "
+            f"{', '.join(map(str, seeds))}, not --seed {options.seed}: resume with that seed "
+            f"or use another --out folder"
+        )
+    logging.getLogger("polyroute").warning(
+        "%s is empty or torn (%d bytes): kept the %d complete records of %s and wrote %s again "
+        "from the options given",
+        out / STUDY_FILE,
+        (out / STUDY_FILE).stat().st_size,
+        len(records),
+        TRIALS_FILE,
+        STUDY_FILE,
+    )
 
 
 def _with_defaults(data: dict[str, Any]) -> dict[str, Any]:
@@ -193,7 +241,7 @@ def _results(
         for spec, variants in tasks:
             yield run_task(options, spec, variants)
         return
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
+    pool = local_pool(workers)  # its workers die with this process, even on kill -9
     try:
         futures = [pool.submit(run_task, options, spec, variants) for spec, variants in tasks]
         for future in as_completed(futures):
