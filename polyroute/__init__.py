@@ -12,7 +12,20 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from polyroute.errors import PolyrouteError
+from polyroute.errors import (
+    BackendMissingError,
+    CacheError,
+    DecompositionError,
+    EncodingError,
+    GraphError,
+    ManipulationError,
+    NotFoundError,
+    PolyrouteError,
+    RobotError,
+    RoutingError,
+    SceneError,
+    SceneNotFoundError,
+)
 
 __version__ = "0.1.0"
 
@@ -31,6 +44,7 @@ _EXPORTS = {
     "Configuration": "polyroute.encoding",
     "EncodeOptions": "polyroute.encoding",
     "reduce_slack": "polyroute.sequences",
+    "check_walk": "polyroute.sequences",
     "plan_route": "polyroute.routing",
     "edit_distance": "polyroute.routing",
     "EditPlan": "polyroute.routing",
@@ -38,9 +52,36 @@ _EXPORTS = {
     "next_action": "polyroute.manipulation",
     "ManipulationPlan": "polyroute.manipulation",
     "make_simulator": "polyroute.sim",
+    # the errors defined beside their stage, loaded with it
+    "SimulationError": "polyroute.sim.base",
+    "StudyError": "polyroute.studies.records",
+    "PolicyError": "polyroute.studies.policies",
+    "ViewerError": "polyroute.viz.errors",
+    "BrowserNotFoundError": "polyroute.viz.errors",
+    "FrameNotFoundError": "polyroute.robot.errors",
+    "IKError": "polyroute.robot.errors",
+    "NoSolutionFound": "polyroute.robot.errors",
+    "MotionPlanningError": "polyroute.robot.errors",
+    "PathError": "polyroute.robot.errors",
+    "TimeLimitError": "polyroute.deadline",
 }
 
-__all__ = ["PolyrouteError", "__version__", *sorted(_EXPORTS)]
+__all__ = [
+    "BackendMissingError",
+    "CacheError",
+    "DecompositionError",
+    "EncodingError",
+    "GraphError",
+    "ManipulationError",
+    "NotFoundError",
+    "PolyrouteError",
+    "RobotError",
+    "RoutingError",
+    "SceneError",
+    "SceneNotFoundError",
+    "__version__",
+    *sorted(_EXPORTS),
+]
 
 
 def __getattr__(name: str) -> Any:

@@ -61,4 +61,17 @@ class NotFoundError(PolyrouteError):
 
 
 class SceneNotFoundError(NotFoundError, SceneError):
-    """A scene name or path does not exist."""
+    """A scene name or path does not exist; for a scene the message says what was tried."""
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str]) -> None:
+        super().__init__(kind, name, valid)
+        if kind == "scene":
+            from pathlib import Path
+
+            tried = Path(name).expanduser().absolute()
+            bundled = ", ".join(self.valid) or "(none)"
+            self.args = (
+                f"no scene {name!r}: tried it as a path ({str(tried)!r}: no scene.toml file, "
+                f"nor a folder holding one) and as a bundled name (valid scenes: {bundled}; "
+                f"$POLYROUTE_SCENES adds folders of them)",
+            )

@@ -9,6 +9,7 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from numbers import Integral
+from typing import Protocol
 
 from polyroute.errors import EncodingError, RoutingError
 
@@ -52,13 +53,81 @@ def as_vertex_sequence(values: Iterable[object], *, name: str = "sequence") -> t
     return tuple(out)
 
 
-def configuration_from_string(text: str) -> tuple[int, ...]:
-    """Parse ``"-1 4 7 -1"`` or ``"-1,4,7,-1"`` into a vertex tuple."""
+def configuration_from_string(text: str, *, name: str = "configuration") -> tuple[int, ...]:
+    """Parse ``"-1 4 7 -1"`` or ``"-1,4,7,-1"`` into a vertex tuple.
+
+    Raises:
+        EncodingError: the text is empty or a token is not an integer vertex (the message
+            names the token and its position).
+    """
+    if not isinstance(text, str):  # argparse hands a list for ``--current=--`` and the like
+        raise EncodingError(f"{name}: expected vertices such as '-1 4 7 -1', got {text!r}")
     parts = text.replace(",", " ").split()
-    try:
-        return as_vertex_sequence([float(v) for v in parts], name="configuration")
-    except ValueError as exc:
-        raise EncodingError(f"cannot parse configuration {text!r}: {exc}") from exc
+    if not parts:
+        raise EncodingError(f"{name} {text!r} is empty; give vertices such as '-1 4 7 -1'")
+    values: list[int] = []
+    for k, token in enumerate(parts):
+        try:
+            as_float = float(token)
+        except ValueError:
+            as_float = math.nan
+        if not (math.isfinite(as_float) and as_float.is_integer() and as_float >= OUTSIDE):
+            raise EncodingError(
+                f"{name} {text!r}: token {k + 1} ({token!r}) is not a vertex; vertices are "
+                f"integers: -1 (outside) and cell numbers 0, 1, 2, ..., e.g. '-1 4 7 -1'"
+            )
+        values.append(int(as_float))
+    return tuple(values)
+
+
+class WalkGraph(Protocol):
+    """What :func:`check_walk` needs of a graph (a :class:`~polyroute.graph.SpatialGraph`)."""
+
+    def has_vertex(self, vertex: int) -> bool:
+        """``vertex`` is ``-1`` or a cell number of the graph."""
+        ...
+
+    def has_edge(self, u: int, v: int) -> bool:
+        """``u`` and ``v`` share a face."""
+        ...
+
+
+def first_break(sequence: Sequence[int], graph: WalkGraph) -> str | None:
+    """Why ``sequence`` is not a walk of ``graph`` (its first fault), or ``None`` when it is."""
+    for k, vertex in enumerate(sequence):
+        if not graph.has_vertex(vertex):
+            n = getattr(graph, "n_cells", None)
+            valid = f" (valid: -1 and 0..{n - 1})" if isinstance(n, int) and n > 0 else ""
+            return f"vertex {vertex} (position {k + 1}) is not in the graph{valid}"
+    for k, (a, b) in enumerate(zip(sequence, sequence[1:], strict=False)):
+        if not graph.has_edge(a, b):
+            if a == b:
+                return f"vertex {a} repeats at positions {k + 1} and {k + 2}"
+            return f"{a} and {b} (positions {k + 1} and {k + 2}) are not adjacent"
+    return None
+
+
+def check_walk(
+    sequence: Sequence[int], graph: WalkGraph, *, name: str = "configuration"
+) -> tuple[int, ...]:
+    """``sequence`` as a tuple, if it is a walk of ``graph``: consecutive vertices adjacent.
+
+    Raises:
+        RoutingError: a vertex is not in the graph, or two consecutive vertices do not share
+            a face; the message names the first such vertex or pair.
+    """
+    vertices = tuple(int(v) for v in sequence)
+    fault = first_break(vertices, graph)
+    if fault is not None:
+        shown = " ".join(map(str, vertices))
+        if len(shown) > 120:
+            shown = shown[:117] + "..."
+        raise RoutingError(
+            f"{name} {shown} is not a walk in the graph: {fault}; every two consecutive "
+            f"vertices must be cells sharing a face (or a cell and -1, the outside); "
+            f"`polyroute decompose SCENE --json` lists the edges"
+        )
+    return vertices
 
 
 def collapse_repeats(sequence: Sequence[int]) -> tuple[int, ...]:

@@ -114,3 +114,40 @@ def test_a_missing_backend_names_how_to_install_it(monkeypatch, module, hint):
     with pytest.raises(BackendMissingError, match="not installed") as info:
         backends._load(module)
     assert hint in str(info.value)
+
+
+def test_every_error_class_is_exported_at_the_top_level():
+    # every PolyrouteError subclass of the package is polyroute.<Name> (in a fresh process:
+    # importing the robot stage here would load pinocchio into the test process)
+    result = run(
+        """
+        import importlib, inspect, pkgutil
+        import polyroute
+        skip = ("polyroute.__main__",)
+        missing = []
+        for info in pkgutil.walk_packages(polyroute.__path__, "polyroute."):
+            if info.name in skip or info.name.startswith("polyroute.cli"):
+                continue
+            try:
+                module = importlib.import_module(info.name)
+            except ImportError:  # an optional backend (mujoco, ...) is not installed
+                continue
+            for name, cls in inspect.getmembers(module, inspect.isclass):
+                if not issubclass(cls, polyroute.PolyrouteError) or cls.__module__ != info.name:
+                    continue
+                if getattr(polyroute, name, None) is not cls or name not in polyroute.__all__:
+                    missing.append(f"{info.name}.{name}")
+        print(missing)
+        """
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "[]", result.stdout
+
+
+def test_module_entry_points_answer_help():
+    for module in ("polyroute", "polyroute.studies.report"):
+        result = subprocess.run(
+            [sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120
+        )
+        assert result.returncode == 0, result.stderr
+        assert result.stdout.startswith("usage:"), result.stdout
