@@ -40,3 +40,30 @@ def test_terminal_progress_writes_finished_stages_to_a_log():
     bar("decompose", 1.0)
     assert stream.getvalue().count("decompose") == 1
     assert "100%" in stream.getvalue()
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_terminal_progress_draws_a_bar_per_stage_on_a_terminal():
+    stream = _Terminal()
+    with TerminalProgress(stream, keep_after_s=0.0) as bar:
+        for k in range(4):  # one stage, named by the text before ':'
+            bar(f"robot: step {k + 1}/4", k / 4)
+        bar("robot: 4 steps", 1.0)
+        bar("page: writing", 0.0)  # left unfinished: closed by the context manager
+    text = stream.getvalue()
+    assert "robot: step 1/4" in text and "%|" in text  # tqdm's live bar
+    kept = [line.split("\r")[-1] for line in text.split("\n") if line.strip()]
+    assert kept[0].startswith("robot") and "100%" in kept[0]
+    assert kept[1].startswith("page") and "(stopped)" in kept[1]
+
+
+def test_quick_stages_leave_no_line_on_a_terminal():
+    stream = _Terminal()
+    bar = TerminalProgress(stream, keep_after_s=60.0)
+    bar("cables", 0.0)
+    bar("cables", 1.0)
+    assert "\n" not in stream.getvalue()  # the bar was drawn and cleared, nothing kept

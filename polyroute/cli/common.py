@@ -13,7 +13,7 @@ import numpy as np
 
 from polyroute.decomposition import BACKENDS, DEFAULT_TIME_LIMIT_S, Decomposition, decompose
 from polyroute.graph import SpatialGraph, build_graph
-from polyroute.progress import TerminalProgress, no_progress
+from polyroute.progress import NullProgress, ProgressCallback, TerminalProgress, no_progress
 from polyroute.scene import WorkCell, load_scene
 
 #: Version of the JSON documents the CLI writes (see docs/cli.md).
@@ -67,10 +67,19 @@ def add_scene_arguments(parser: argparse.ArgumentParser, *, positional: bool = T
     parser.add_argument("--quiet", action="store_true", help="no progress output on stderr")
 
 
-def load(args: argparse.Namespace) -> LoadedScene:
-    """Load the scene named by ``args`` and build its decomposition and graph."""
+def progress_for(args: argparse.Namespace) -> TerminalProgress | NullProgress:
+    """The progress display of a command: bars on stderr, or nothing with ``--quiet``."""
+    return NullProgress() if getattr(args, "quiet", False) else TerminalProgress(sys.stderr)
+
+
+def load(args: argparse.Namespace, progress: ProgressCallback | None = None) -> LoadedScene:
+    """Load the scene named by ``args`` and build its decomposition and graph.
+
+    ``progress`` shows the decomposition (default: a bar on stderr unless ``--quiet``).
+    """
     scene = load_scene(args.scene)
-    progress = no_progress if args.quiet else TerminalProgress(sys.stderr)
+    if progress is None:
+        progress = no_progress if args.quiet else TerminalProgress(sys.stderr)
     decomposition = decompose(
         scene,
         backend=args.backend,

@@ -13,12 +13,15 @@ from polyroute.cli.common import (
     add_scene_arguments,
     load,
     print_json,
+    progress_for,
     simulator_for,
 )
 from polyroute.cli.plan import format_table, plan_to_json
 from polyroute.encoding import Configuration, configuration_from_string, encode, read_cable
 from polyroute.manipulation import DEFAULT_MAX_MOVES, ManipulationPlan, manipulation_plan
+from polyroute.progress import ProgressCallback, no_progress
 from polyroute.routing import plan_route
+from polyroute.sequences import check_walk
 from polyroute.sim import ENGINES
 
 
@@ -64,12 +67,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
-def goal_argument(text: str, loaded: LoadedScene) -> Configuration | tuple[int, ...]:
-    """A goal given as a cable file (encoded) or as a configuration string."""
+def goal_argument(
+    text: str, loaded: LoadedScene, *, name: str = "goal"
+) -> Configuration | tuple[int, ...]:
+    """A goal given as a cable file (encoded) or as a configuration string, checked to be a walk.
+
+    Raises:
+        EncodingError: the file cannot be read or encoded, or a token is not a vertex.
+        RoutingError: the configuration is not a walk in the scene's graph.
+    """
     path = Path(text)
     if path.suffix.lower() in (".npy", ".csv", ".json") or path.is_file():
-        return encode(read_cable(path), loaded.graph)
-    return configuration_from_string(text)
+        return checked_cable(path, loaded, name=name)
+    return check_walk(configuration_from_string(text, name=name), loaded.graph, name=name)
+
+
+def checked_cable(path: str | Path, loaded: LoadedScene, *, name: str) -> Configuration:
+    """Encode the cable points file ``path``, checked to be a walk in the graph."""
+    configuration = encode(read_cable(path), loaded.graph)
+    check_walk(configuration.vertices, loaded.graph, name=f"{name} ({path})")
+    return configuration
 
 
 def positive_int(text: str) -> int:
@@ -164,6 +181,16 @@ def robot_rows(robot_plan: Any) -> list[dict[str, Any]]:
     ]
 
 
+def robot_document(robot_plan: Any) -> dict[str, Any]:
+    """The UR3's waypoints, JSON-able (``route --robot ur3 --json``, ``demo --json``)."""
+    return {
+        "name": "ur3",
+        "joint_names": list(robot_plan.joint_names),
+        "min_clearance_m": robot_plan.min_clearance_m,
+        "steps": robot_rows(robot_plan),
+    }
+
+
 def format_robot(robot_plan: Any) -> str:
     """The joint waypoints as a readable table (degrees)."""
     lines = [f"{'step':<7} {'waypoint':<10} {'joints [deg]':<52} clearance [mm]"]
@@ -181,33 +208,42 @@ def format_robot(robot_plan: Any) -> str:
     return "\n".join(lines)
 
 
-def plan_robot(loaded: LoadedScene, plan: ManipulationPlan) -> Any:
-    """Joint waypoints of the UR3 for every step (imports pinocchio)."""
+def plan_robot(
+    loaded: LoadedScene, plan: ManipulationPlan, progress: ProgressCallback = no_progress
+) -> Any:
+    """Joint waypoints of the UR3 for every step (imports pinocchio), shown as stage ``robot``."""
     from polyroute.robot import UR3, plan_motions
 
+    progress("robot: loading the UR3", 0.0)
     return plan_motions(
         UR3(T_world_base=loaded.scene.T_world_base),
         plan,
         loaded.scene,
         fixture_pieces=loaded.decomposition.fixture_pieces,
+        progress=progress,
     )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``polyroute route``."""
-    loaded = load(args)
-    current = encode(read_cable(args.current), loaded.graph)
-    goal = goal_argument(args.goal, loaded)
-    edit = plan_route(current, goal, directed=args.directed, graph=loaded.graph)
-    plan = manipulation_plan(
-        edit,
-        loaded.graph,
-        current_points=current,
-        goal_points=goal if isinstance(goal, Configuration) else None,
-        simulator=simulator_for(loaded, args.engine),
-        max_moves=args.max_moves,
-    )
-    robot_plan = plan_robot(loaded, plan) if args.robot else None
+    with progress_for(args) as progress:
+        loaded = load(args, progress)
+        progress("encoding: the current and goal cables", 0.0)
+        current = checked_cable(args.current, loaded, name="current")
+        goal = goal_argument(args.goal, loaded)
+        progress("encoding", 1.0)
+        progress(f"planning: moves on the {args.engine} engine", 0.0)
+        edit = plan_route(current, goal, directed=args.directed, graph=loaded.graph)
+        plan = manipulation_plan(
+            edit,
+            loaded.graph,
+            current_points=current,
+            goal_points=goal if isinstance(goal, Configuration) else None,
+            simulator=simulator_for(loaded, args.engine),
+            max_moves=args.max_moves,
+        )
+        progress("planning", 1.0)
+        robot_plan = plan_robot(loaded, plan, progress) if args.robot else None
     if args.json:
         document: dict[str, Any] = {
             "scene": loaded.scene.name,
@@ -216,12 +252,7 @@ def run(args: argparse.Namespace) -> int:
             "steps": step_rows(plan),
         }
         if robot_plan is not None:
-            document["robot"] = {
-                "name": "ur3",
-                "joint_names": list(robot_plan.joint_names),
-                "min_clearance_m": robot_plan.min_clearance_m,
-                "steps": robot_rows(robot_plan),
-            }
+            document["robot"] = robot_document(robot_plan)
         print_json(document)
         return 0
     print(format_table(edit))

@@ -15,11 +15,10 @@ import argparse
 import shlex
 import signal
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
-from polyroute.decomposition import BACKENDS
+from polyroute.cli.common import add_scene_arguments, load, progress_for
 from polyroute.progress import TerminalProgress
 
 POLICY_CHOICES = ("modified", "plain", "naive")
@@ -39,7 +38,7 @@ def register(subparsers: Any) -> None:
             "no mujoco."
         ),
     )
-    parser.add_argument("scene", metavar="SCENE", help="scene file or folder, or a bundled name")
+    add_scene_arguments(parser)
     parser.add_argument("--trials", type=int, default=200, help="number of trials (default 200)")
     parser.add_argument("--seed", type=int, default=0, help="study seed (default 0)")
     parser.add_argument(
@@ -83,15 +82,6 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--resume", action="store_true", help="continue the study in --out")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    parser.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="auto",
-        help="decomposition backend (default: auto: corners, or coacd when a fixture leans "
-        "or has slanted faces)",
-    )
-    parser.add_argument("--cache-dir", type=Path, default=None, help="decomposition cache folder")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     parser.set_defaults(func=run)
 
 
@@ -117,20 +107,24 @@ def run(args: argparse.Namespace) -> int:
         cache_dir=None if args.cache_dir is None else str(args.cache_dir),
         engine=args.engine,
         backend=args.backend,
+        cache=not args.no_cache,
+        time_limit_s=args.time_limit_s,
     )
     out = args.out or Path(f"study-{Path(args.scene).stem}-s{args.seed}")
     signal.signal(signal.SIGTERM, _interrupt)  # a kill stops the workers too, like Ctrl-C
-    bar = None if args.quiet else _Bar(len(options.variants))
-    summary = run_study(
-        options,
-        out,
-        workers=args.workers,
-        dask_address=args.dask,
-        resume=args.resume,
-        progress=bar,
-        command="polyroute " + shlex.join(sys.argv[1:]) if sys.argv[1:] else "polyroute study",
-        plots=not args.no_plots,
-    )
+    with progress_for(args) as progress:
+        if not args.no_cache:  # decompose here, with progress: the workers read the cache
+            load(args, progress)
+        summary = run_study(
+            options,
+            out,
+            workers=args.workers,
+            dask_address=args.dask,
+            resume=args.resume,
+            progress=None if args.quiet else _Bar(progress),
+            command="polyroute " + shlex.join(sys.argv[1:]) if sys.argv[1:] else "polyroute study",
+            plots=not args.no_plots,
+        )
     print(f"study folder  {out}  (engine {options.engine})")
     print(
         f"{'variant':<16}{'trials':>7}{'matched':>8}{'rate':>7}{'mean':>7}{'max':>5}"
@@ -156,15 +150,12 @@ def _ms(value: float | None) -> str:
 
 
 class _Bar:
-    """``trials 12/200, 9 ok, 4m10s left`` on stderr via :class:`TerminalProgress`."""
+    """The study's progress as one stage, ``trials: 12/200 done, 9 of 12 matched``."""
 
-    def __init__(self, variants: int) -> None:
-        self.bar = TerminalProgress(sys.stderr)
-        self.variants = max(variants, 1)
-        self.start = time.perf_counter()
+    def __init__(self, progress: TerminalProgress) -> None:
+        self.progress = progress
 
     def __call__(self, done: int, total: int, matched: int, finished: int) -> None:
-        elapsed = time.perf_counter() - self.start
-        left = elapsed / done * (total - done) if done else float("nan")
-        eta = "?" if left != left else f"{int(left // 60)}m{int(left % 60):02d}s"
-        self.bar(f"trials {done}/{total} ok {matched}/{finished} {eta} left", done / max(total, 1))
+        self.progress(
+            f"trials: {done}/{total} done, {matched} of {finished} matched", done / max(total, 1)
+        )
