@@ -467,7 +467,8 @@ def encode_options(rng: random.Random) -> dict[str, Any]:
             {"spacing_m": rng.choice([1e-9, 1e-5, 0.05, 10.0, 0.0, -1.0, math.nan])},
             {"method": rng.choice(["grid", "fcl"])},
             {"reduce_slack": False},
-            {"max_refine_depth": rng.choice([0, 1, 60])},
+            {"max_refine_depth": rng.choice([0, 1, 60, 10**100, "3", 1e9, -5])},
+            {"spacing_m": rng.choice(["0.01", [0.01], True, 1e-300])},
             {"fast_path": False},
         ]
     )
@@ -518,6 +519,8 @@ def route_case(rng: random.Random) -> tuple[Any, Any, dict[str, Any]]:
     """``(current, goal, kwargs)`` for ``plan_route``."""
     current: Any = sequence(rng)
     goal: Any = sequence(rng)
+    if rng.random() < 0.01:  # a plan over MAX_CELLS alignment cells
+        current, goal = list(range(10**5)), list(range(10**5, 0, -1))
     if rng.random() < 0.1:
         current = rng.choice(
             [None, "1 2", 7, np.array([1.0, 2.5]), np.array([[1, 2]]), {1: 2}, {3, 4}]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 import json
+import subprocess
+import sys
 
 import pytest
 
@@ -144,3 +146,17 @@ def test_usage_errors_of_values(capsys):
     assert cli.main(["plan", "--batch", "-", "--max-cells", "0"]) == 2
     assert cli.main(["plan", "--current", "1", "--goal", "1", "--max-cells", "-5"]) == 2
     assert "--max-cells must be at least 1" in capsys.readouterr().err
+
+
+def test_batch_into_a_closed_pipe_exits_141(tmp_path):
+    # `| head -1`: the reader stops; no traceback and no "cannot read batch file" (was rc 2)
+    path = tmp_path / "cases.jsonl"
+    path.write_text('{"current": [1, 2, 3], "goal": [3, 2, 1]}\n' * 3000)
+    command = [sys.executable, "-m", "polyroute", "plan", "--batch", str(path)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout is not None and process.stderr is not None
+    assert json.loads(process.stdout.readline())["line"] == 1
+    process.stdout.close()
+    err = process.stderr.read().decode()
+    assert process.wait(timeout=120) == 141, err
+    assert "cannot read" not in err and "Traceback" not in err
