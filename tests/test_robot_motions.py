@@ -159,29 +159,36 @@ def test_plan_motions_collision_free(robot: RobotModel) -> None:
     assert [m.step_name for m in plan.steps] == ["s1", "s2", "s3"]
     world = CollisionWorld(robot, board=BOARD, fixture_pieces=FIXTURES)
     safe_z = 0.06 + options.clearance_m
-    q_prev = plan.q_start
+    tip_z = options.grasp_board_clearance_m  # cable centre 3 mm, radius 3 mm: tips at 1.5 mm
     for motion, step in zip(plan.steps, _steps(), strict=True):
         names = [w.name for w in motion.waypoints if w.name != "via"]
         assert names == list(WAYPOINT_NAMES)
         by_name = {w.name: w for w in motion.waypoints}
-        np.testing.assert_allclose(by_name["grasp"].T_world_tcp[:3, 3], step.pick.position_m,
-                                   atol=1e-4)  # fmt: skip
-        np.testing.assert_allclose(by_name["lower"].T_world_tcp[:3, 3], step.place.position_m,
-                                   atol=1e-4)  # fmt: skip
+        for name, point in (("grasp", step.pick.position_m), ("lower", step.place.position_m)):
+            np.testing.assert_allclose(by_name[name].T_world_tcp[:3, 3], [*point[:2], tip_z],
+                                       atol=1e-4)  # fmt: skip
+            assert by_name[name].T_world_tcp[2, 3] < point[2]  # below the cable centre line
         for name in ("pre_grasp", "lift", "transfer", "retreat"):
             assert abs(by_name[name].T_world_tcp[2, 3] - safe_z) < 1e-4
-        # fingers close across the tangent: tool y is perpendicular to it
-        tool_y = by_name["grasp"].T_world_tcp[:3, 1]
+        tool_y = by_name["grasp"].T_world_tcp[:3, 1]  # fingers close across the tangent
         assert abs(tool_y @ step.pick.tangent) < 1e-3
         for w in motion.waypoints:
             assert w.T_world_tcp[2, 2] < -0.9999  # top-down
             assert w.min_clearance_m >= 0.0
             np.testing.assert_allclose(robot.fk(w.q), w.T_world_tcp, atol=1e-9)
-            for q in segment_samples(q_prev, w.q, max_step_rad=options.max_joint_step_rad):
-                assert not world.in_collision(q)
-            q_prev = w.q
-    assert plan.min_clearance_m >= 0.0
-    assert plan.min_clearance_m == pytest.approx(options.grasp_min_height_m, abs=1e-4)
+        for name, seg in motion.segments:  # straight, continuous, tool down while holding
+            if seg.kind == "line":
+                assert seg.max_deviation_m <= options.line.max_deviation_m
+                assert seg.max_joint_step_rad <= options.line.max_knot_joint_step_rad
+            if seg.holding:
+                assert seg.max_tool_tilt_rad <= options.max_tool_tilt_rad, name
+            assert seg.min_clearance_m >= seg.clearance_bound_m > 0.0
+    q = plan.q_path()
+    assert np.max(np.abs(q)) <= 2 * np.pi
+    for a, b in zip(q[:-1], q[1:], strict=True):  # an independent dense check of every knot gap
+        for s in segment_samples(a, b, max_step_rad=0.005):
+            assert not world.in_collision(s)
+    assert 0.0 < plan.min_clearance_m <= tip_z + 1e-4
 
 
 def test_plan_motions_is_deterministic(robot: RobotModel) -> None:
@@ -193,13 +200,13 @@ def test_plan_motions_is_deterministic(robot: RobotModel) -> None:
 
 def test_unreachable_place_names_step_and_waypoint(robot: RobotModel) -> None:
     steps = (Step("too far", Point(p(0.0, 0.0), np.array([1.0, 0.0, 0.0])), Point(p(2.0, 0.0))),)
-    options = MotionOptions(branch_attempts=2)
+    options = MotionOptions(branch_attempts=2, release_lifts_m=(0.0,))
     with pytest.raises(MotionPlanningError) as info:
         plan_motions(robot, Plan(steps), Scene(), options=options)
     err = info.value
     assert err.step == "too far" and err.waypoint in ("transfer", "lower")
     assert "'too far'" in str(err) and "unreachable" in str(err)
-    assert err.best is not None and not err.best.converged
+    assert err.best is None or not err.best.converged
 
 
 def test_pick_inside_fixture_is_reported(robot: RobotModel) -> None:
@@ -217,4 +224,4 @@ def test_scene_base_pose_is_used(robot: RobotModel) -> None:
     np.testing.assert_allclose(plan.T_world_base, T_world_base)
     grasp = {w.name: w for w in plan.steps[0].waypoints}["grasp"]
     moved = robot.with_base(T_world_base)
-    np.testing.assert_allclose(moved.fk(grasp.q)[:3, 3], _steps()[0].pick.position_m, atol=1e-4)
+    np.testing.assert_allclose(moved.fk(grasp.q)[:2, 3], _steps()[0].pick.position_m[:2], atol=1e-4)

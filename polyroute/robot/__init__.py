@@ -12,6 +12,7 @@ from polyroute.robot.errors import (
     IKError,
     MotionPlanningError,
     NoSolutionFound,
+    PathError,
 )
 from polyroute.robot.grasps import (
     WAYPOINT_NAMES,
@@ -24,14 +25,9 @@ from polyroute.robot.grasps import (
 from polyroute.robot.gripper import DEFAULT_TCP_OFFSET_M, GripperSpec
 from polyroute.robot.ik import IKOptions, IKProblem, IKResult, build_ik, solve_ik, solve_problem
 from polyroute.robot.model import DEFAULT_T_WORLD_BASE, UR3, RobotModel
-from polyroute.robot.motions import (
-    MotionOptions,
-    RobotPlan,
-    StepMotion,
-    Waypoint,
-    facing,
-    plan_motions,
-)
+from polyroute.robot.motions import facing, plan_motions
+from polyroute.robot.paths import JointPath, LineOptions, tool_tilt_rad, track_line
+from polyroute.robot.records import MotionOptions, RobotPlan, Segment, StepMotion, Waypoint
 
 __all__ = [
     "DEFAULT_TCP_OFFSET_M",
@@ -47,13 +43,17 @@ __all__ = [
     "IKOptions",
     "IKProblem",
     "IKResult",
+    "JointPath",
+    "LineOptions",
     "ManipulationPlanLike",
     "ManipulationStep",
     "MotionOptions",
     "MotionPlanningError",
     "NoSolutionFound",
+    "PathError",
     "RobotModel",
     "RobotPlan",
+    "Segment",
     "StepMotion",
     "Waypoint",
     "build_ik",
@@ -63,5 +63,7 @@ __all__ = [
     "plan_motions",
     "solve_ik",
     "solve_problem",
+    "tool_tilt_rad",
     "top_down_pose",
+    "track_line",
 ]

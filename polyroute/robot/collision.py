@@ -97,8 +97,12 @@ class CollisionWorld:
         *,
         board: BoardSpec | None = None,
         fixture_pieces: Iterable[FixturePiece] = (),
+        margin_m: float = 0.001,
     ) -> None:
+        if not margin_m > 0:
+            raise RobotError(f"margin_m must be positive, got {margin_m}")
         self._pin = pin = import_pinocchio()
+        self.margin_m = float(margin_m)
         import coal
 
         self.robot = robot
@@ -132,15 +136,19 @@ class CollisionWorld:
         spec = robot.gripper
         T_tcp_tool = np.eye(4)
         T_tcp_tool[2, 3] = -spec.tcp_offset_m
-        self._gripper_boxes = [
-            (coal.Box(*size), T_tcp_tool @ _translation(centre))
+        self._gripper_sizes = [
+            (np.asarray(size, dtype=float), T_tcp_tool @ _translation(centre))
             for _, size, centre in spec.boxes_tool()
         ]
         self._gd = pin.GeometryData(gm)
         self._gd_world = pin.GeometryData(gm)  # distances to the work cell only
         for k in range(n_self):
             self._gd_world.deactivateCollisionPair(k)
+        self._gd_margin = pin.GeometryData(gm)  # contact = closer than margin_m
+        for request in self._gd_margin.collisionRequests:
+            request.security_margin = self.margin_m
         self._n_self = n_self
+        self._radii = _motion_radii(robot.model, gm, moving)
         self._names = [g.name for g in gm.geometryObjects]
         self._pairs = [(p.first, p.second) for p in gm.collisionPairs]
 
@@ -160,17 +168,22 @@ class CollisionWorld:
         """Number of robot-versus-work-cell pairs checked."""
         return len(self._pairs) - self._n_self
 
-    def gripper_clear(self, T_world_tcp: np.ndarray) -> bool:
-        """Whether the gripper alone, with its TCP at ``T_world_tcp``, touches no work-cell object.
+    def gripper_clear(self, T_world_tcp: np.ndarray, *, rise_m: float = 0.0) -> bool:
+        """Whether the gripper alone, TCP at ``T_world_tcp``, touches no work-cell object.
 
-        Independent of the arm: a pose that fails here fails for every IK solution, so callers
-        skip it before solving.
+        With ``rise_m > 0`` the whole straight sweep of the gripper from there ``rise_m`` back
+        along tool z (up, for a top-down pose) is checked, as one box per gripper box, against
+        a clearance of ``margin_m``. Independent of the arm: a pose that fails here fails for
+        every IK solution, so callers skip it before solving.
         """
         pin, coal = self._pin, self._coal
         T_base_tcp = self.robot.T_base_world @ np.asarray(T_world_tcp, dtype=float)
         request, result = coal.CollisionRequest(), coal.CollisionResult()
-        for box, T_tcp_box in self._gripper_boxes:
-            placement = pin.SE3(T_base_tcp @ T_tcp_box)
+        if rise_m > 0:
+            request.security_margin = self.margin_m
+        for size, T_tcp_box in self._gripper_sizes:
+            box = coal.Box(size[0], size[1], size[2] + rise_m)
+            placement = pin.SE3(T_base_tcp @ T_tcp_box @ _translation([0.0, 0.0, -rise_m / 2]))
             for shape, env_placement in self._env_shapes:
                 result.clear()
                 if coal.collide(box, placement, shape, env_placement, request, result):
@@ -204,6 +217,48 @@ class CollisionWorld:
                     best, closest = float(d), (self._names[a], self._names[b])
         return ClearanceReport(self_hit or world_hit, self_hit, best, closest)
 
+    def within_margin(self, q: np.ndarray) -> bool:
+        """Whether any checked pair (self or work cell) is closer than ``margin_m`` at ``q``."""
+        pin, r = self._pin, self.robot
+        return bool(pin.computeCollisions(r.model, r.data, self._gm, self._gd_margin, q, True))
+
+    def motion_bound_m(self, dq: np.ndarray) -> float:
+        """Bound on how far any robot point moves along a straight joint move of ``dq`` [m].
+
+        ``max over geometries of sum_i r_i |dq_i|``, ``r_i`` bounding the distance of the
+        geometry from joint ``i``'s origin in every configuration (joint offsets down the chain
+        plus the geometry's bounding box), so the bound holds for the whole move.
+        """
+        return float(np.max(self._radii @ np.abs(np.asarray(dq, dtype=float))))
+
+    def path_samples(self, q_path: np.ndarray) -> int:
+        """Number of checks :meth:`first_contact_on_path` makes along ``q_path``."""
+        qs = np.asarray(q_path, dtype=float)
+        return 1 + sum(self._n_sub(b - a) for a, b in zip(qs[:-1], qs[1:], strict=True))
+
+    def _n_sub(self, dq: np.ndarray) -> int:
+        return max(1, int(np.ceil(self.motion_bound_m(dq) / self.margin_m)))
+
+    def first_contact_on_path(self, q_path: np.ndarray) -> np.ndarray | None:
+        """The first configuration of a piecewise-linear joint path closer than ``margin_m``.
+
+        Each straight piece is cut so that no robot point moves more than ``margin_m`` between
+        checks (:meth:`motion_bound_m`), and each check asks for a clearance of ``margin_m``.
+        Any configuration between two passed checks is within ``margin_m / 2`` of one of them,
+        so the work cell is at least ``margin_m / 2`` away and no two links touch (each moved at
+        most ``margin_m / 2``): a ``None`` answer is a proof of no contact, not a sample.
+        """
+        qs = np.asarray(q_path, dtype=float)
+        if self.within_margin(qs[0]):
+            return qs[0]
+        for a, b in zip(qs[:-1], qs[1:], strict=True):
+            n = self._n_sub(b - a)
+            for k in range(1, n + 1):
+                q = a + (b - a) * (k / n)
+                if self.within_margin(q):
+                    return q
+        return None
+
     def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
         """Names of every pair in contact at ``q``."""
         pin = self._pin
@@ -226,6 +281,29 @@ class CollisionWorld:
             if self.in_collision(q):
                 return q
         return None
+
+
+def _motion_radii(model: Any, gm: Any, moving: Sequence[int]) -> np.ndarray:
+    """(n_moving, nq) bounds on the distance of each moving geometry from each joint origin [m].
+
+    Zero for joints that do not carry the geometry; serial chain of 1-dof joints assumed.
+    """
+    radii = np.zeros((len(moving), model.nq))
+    for row, g in enumerate(moving):
+        obj = gm.geometryObjects[g]
+        obj.geometry.computeLocalAABB()
+        box = obj.geometry.aabb_local
+        lo, hi = np.asarray(box.min_), np.asarray(box.max_)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                            for z in (lo[2], hi[2])])  # fmt: skip
+        placed = corners @ obj.placement.rotation.T + obj.placement.translation
+        reach = float(np.max(np.linalg.norm(placed, axis=1)))  # from its joint's origin
+        joint = obj.parentJoint
+        while joint > 0:
+            radii[row, model.joints[joint].idx_q] = reach
+            reach += float(np.linalg.norm(model.jointPlacements[joint].translation))
+            joint = model.parents[joint]
+    return radii
 
 
 def segment_samples(

@@ -41,6 +41,10 @@ class NoSolutionFound(IKError):
         )
 
 
+class PathError(RobotError):
+    """A straight TCP line or a joint path cannot be followed (IK, limits, branch change)."""
+
+
 class MotionPlanningError(RobotError):
     """A waypoint of a manipulation step cannot be reached, or only in collision.
 

@@ -2,10 +2,9 @@
 
 A grasp is top-down: the tool z axis points down (world -Z), the fingers close along a
 horizontal axis perpendicular to the cable tangent, and the TCP (the fingertip plane) sits at the
-cable height, but never lower than ``grasp_min_height_m`` above the board top. The gripper
-geometry ends exactly at the TCP, so at a grasp the fingertips hover that far above the board and
-every waypoint must have a clearance to the work cell of at least ``min_clearance_m`` (0 by
-default: touching is a collision); no collision pair is ever switched off for grasping.
+cable's bottom (centre minus radius), but never lower than ``board_clearance_m`` above the board
+top: a cable lying on the board is held below its centre line. No collision pair is ever
+switched off for grasping: the fingertips hover above the board.
 
 Waypoints of a step, in order (``gripper`` state in brackets):
 ``pre_grasp`` (open, at the safe height above the pick point), ``grasp`` (open, at the pick point),
@@ -189,9 +188,12 @@ def place_targets(T_release: np.ndarray, *, safe_z_m: float) -> tuple[WaypointTa
 
 
 def grasp_point(
-    position_m: np.ndarray, *, board_top_z_m: float, grasp_min_height_m: float
+    position_m: np.ndarray, *, board_top_z_m: float, cable_radius_m: float, board_clearance_m: float
 ) -> np.ndarray:
-    """The TCP position for a cable point: at its height, at least the minimum above the board.
+    """The TCP (fingertip) position for a cable point: at the cable's bottom, clear of the board.
+
+    The fingertips go down to ``centre z - cable_radius_m`` but stay ``board_clearance_m`` above
+    the board top, so a cable lying on the board is held below its centre line.
 
     Raises:
         RobotError: the position is not a finite 3-vector.
@@ -200,5 +202,5 @@ def grasp_point(
     if p.shape != (3,) or not np.all(np.isfinite(p)):
         raise RobotError(f"a pick or place position must be a finite 3-vector, got {position_m!r}")
     out = p.copy()
-    out[2] = max(p[2], board_top_z_m + grasp_min_height_m)
+    out[2] = max(p[2] - cable_radius_m, board_top_z_m + board_clearance_m)
     return out

@@ -1,0 +1,337 @@
+"""The per-step search of :func:`~polyroute.robot.motions.plan_motions`: grasps, branches, paths.
+
+A step is two groups on one IK branch. The pick group solves the grasp pose (seeded from the
+previous configuration, the via configuration, then seeded random ones), tracks the straight
+vertical line up to the safe height (the descent is that line run backwards, the lift is the
+line itself) and joins the previous configuration by a joint move (through ``via`` when the
+direct one collides). The place group is tracked from the lift: a straight line at the safe
+height to above the place point (or, when that line fails, a joint move whose tool stays within
+``max_tool_tilt_rad`` of straight down), then the straight descent; the retreat is the descent
+run backwards. Every path is checked by :meth:`CollisionWorld.first_contact_on_path`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from polyroute.robot.collision import CollisionWorld
+from polyroute.robot.errors import MotionPlanningError, PathError
+from polyroute.robot.grasps import GripperState, WaypointTarget, pick_targets, place_targets
+from polyroute.robot.ik import IKResult, solve_ik
+from polyroute.robot.model import RobotModel
+from polyroute.robot.paths import (
+    JointPath,
+    hardware_limits,
+    joint_move,
+    tool_tilt_rad,
+    track_line,
+    unwrap_to,
+)
+from polyroute.robot.records import MotionOptions, Segment, Waypoint
+
+
+@dataclass
+class Failure:
+    """Why one candidate failed: the waypoint, in words, and the IK attempt if IK failed."""
+
+    waypoint: str
+    reason: str
+    best: IKResult | None = None
+
+
+class StepPlanner:
+    """Per-call planning state: the collision world, options, safe height and counters."""
+
+    def __init__(
+        self, robot: RobotModel, world: CollisionWorld, options: MotionOptions, safe_z_m: float
+    ) -> None:
+        self.robot = robot
+        self.world = world
+        self.options = options
+        self.safe_z_m = safe_z_m
+        self.ik_solves = 0
+        self.q_via: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ groups
+    def plan_step(
+        self,
+        name: str,
+        picks: Sequence[np.ndarray],
+        places: Sequence[np.ndarray],
+        q_prev: np.ndarray,
+    ) -> tuple[Waypoint, ...]:
+        """Waypoints of one step; ``picks``/``places`` are TCP poses in pairs (one grasp axis).
+
+        Raises:
+            MotionPlanningError: no candidate works; the first failure, with two others.
+        """
+        failures: list[Failure] = []
+        free = [self.world.gripper_clear(T, rise_m=self.safe_z_m - T[2, 3]) for T in places]
+        if not any(free):
+            failures.append(Failure("lower", _GRIPPER_HIT))
+        places = [T for T, ok in zip(places, free, strict=True) if ok]
+        keys = self._grasp_keys(picks, q_prev, failures)
+        for key in keys[: self.options.max_grasp_branches]:
+            pick = self._pick_group(key, q_prev, failures)
+            if pick is None:
+                continue
+            before = len(failures)
+            place = self._place_group(pick[-1].q, places, failures)
+            if place is not None:
+                return pick + place
+            if all("unreachable" in f.reason for f in failures[before:]):
+                break  # out of reach from this branch: out of reach from the others too
+        if not failures:
+            raise MotionPlanningError(name, "grasp", "no grasp candidates were given", None)
+        worst = failures[0]
+        others = "; ".join(f"{f.waypoint}: {f.reason}" for f in failures[1:3])
+        raise MotionPlanningError(
+            name, worst.waypoint, worst.reason + (f" (other attempts: {others})" if others else ""),
+            worst.best,
+        )  # fmt: skip
+
+    def _grasp_keys(
+        self, picks: Sequence[np.ndarray], q_prev: np.ndarray, failures: list[Failure]
+    ) -> list[tuple[np.ndarray, IKResult]]:
+        """Distinct collision-free IK solutions of the grasp poses, pair by pair, nearest first."""
+        rng = np.random.default_rng(self.options.ik.seed)
+        seeds = [q_prev, self.robot.q_home if self.q_via is None else self.q_via]
+        seeds += [
+            rng.uniform(self.robot.q_lower, self.robot.q_upper)
+            for _ in range(self.options.branch_attempts - 2)
+        ]
+        out: list[tuple[np.ndarray, IKResult]] = []
+        for tier in range(0, len(picks), 2):
+            keys: list[tuple[float, int, np.ndarray, IKResult]] = []
+            for k in range(tier, min(tier + 2, len(picks))):
+                T = picks[k]
+                if not self.world.gripper_clear(T, rise_m=self.safe_z_m - T[2, 3]):
+                    failures.append(Failure("grasp", _GRIPPER_HIT))
+                    continue
+                seen: list[np.ndarray] = []
+                for j, seed in enumerate(seeds):
+                    result = self._ik(T, seed, restart_seed=self.options.ik.seed + j)
+                    if not result.success:
+                        failures.append(self._ik_failure("grasp", T, result))
+                        continue
+                    q = unwrap_to(self.robot, result.q, q_prev)
+                    if any(np.max(np.abs(q - s)) < 1e-3 for s in seen):
+                        continue
+                    seen.append(q)
+                    keys.append((float(np.linalg.norm(q - q_prev)), k, T, result))
+            out += [(T, r) for _, _, T, r in sorted(keys, key=lambda item: item[:2])]
+        return out
+
+    def _pick_group(
+        self, key: tuple[np.ndarray, IKResult], q_prev: np.ndarray, failures: list[Failure]
+    ) -> tuple[Waypoint, ...] | None:
+        T_grasp, result = key
+        targets = pick_targets(T_grasp, safe_z_m=self.safe_z_m)
+        up = self._line(result.q, targets[0].T_world_tcp, "pre_grasp", failures, holding=False)
+        if up is None:
+            return None
+        q_pre = up.q[-1]
+        shift = unwrap_to(self.robot, q_pre, q_prev) - q_pre
+        lo, hi = hardware_limits(self.robot)
+        if np.all(up.q + shift >= lo) and np.all(up.q + shift <= hi):
+            up = JointPath(up.q + shift, up.max_deviation_m, up.max_tool_tilt_rad)
+        approach = self._transit(q_prev, up.q[-1], targets[0].gripper, failures)
+        if approach is None:
+            return None
+        down = up.reversed()
+        return (
+            *approach,
+            self._waypoint(targets[1], down, "line", holding=False),
+            self._still(targets[2], down.q[-1]),
+            self._waypoint(targets[3], up, "line", holding=True),
+        )
+
+    def _place_group(
+        self, q_lift: np.ndarray, places: Sequence[np.ndarray], failures: list[Failure]
+    ) -> tuple[Waypoint, ...] | None:
+        T_lift = self.robot.fk(q_lift)
+        order = sorted(range(len(places)), key=lambda k: (k // 2, _yaw_change(T_lift, places[k])))
+        for k in order:
+            targets = place_targets(places[k], safe_z_m=self.safe_z_m)
+            transfer = self._holding_transfer(q_lift, targets[0].T_world_tcp, failures)
+            if transfer is None:
+                continue
+            down = self._line(transfer.q[-1], targets[1].T_world_tcp, "lower", failures,
+                              holding=True)  # fmt: skip
+            if down is None:
+                continue
+            kind = "line" if np.isfinite(transfer.max_deviation_m) else "joint"
+            return (
+                self._waypoint(targets[0], transfer, kind, holding=True),
+                self._waypoint(targets[1], down, "line", holding=True),
+                self._still(targets[2], down.q[-1]),
+                self._waypoint(targets[3], down.reversed(), "line", holding=False),
+            )
+        return None
+
+    # ------------------------------------------------------------------- paths
+    def _line(
+        self,
+        q_from: np.ndarray,
+        T_goal: np.ndarray,
+        waypoint: str,
+        failures: list[Failure],
+        *,
+        holding: bool,
+    ) -> JointPath | None:
+        try:
+            path = track_line(self.robot, q_from, T_goal, options=self.options.line)
+        except PathError as exc:
+            failures.append(Failure(waypoint, str(exc)))
+            return None
+        if holding and path.max_tool_tilt_rad > self.options.max_tool_tilt_rad:
+            failures.append(Failure(waypoint, _tilt_reason(path.max_tool_tilt_rad, self.options)))
+            return None
+        hit = self.world.first_contact_on_path(path.q)
+        if hit is not None:
+            failures.append(Failure(waypoint, self._contact_reason("the straight line", hit)))
+            return None
+        return path
+
+    def _holding_transfer(
+        self, q_lift: np.ndarray, T_transfer: np.ndarray, failures: list[Failure]
+    ) -> JointPath | None:
+        """A straight line at the safe height, else a joint move keeping the tool down."""
+        path = self._line(q_lift, T_transfer, "transfer", failures, holding=True)
+        if path is not None:
+            return path
+        result = self._ik(T_transfer, q_lift, local=True)
+        if not result.success:
+            failures.append(self._ik_failure("transfer", T_transfer, result))
+            return None
+        move = joint_move(q_lift, unwrap_to(self.robot, result.q, q_lift))
+        n = max(2, int(np.ceil(move.max_joint_step_rad / self.options.tilt_check_step_rad)))
+        tilt = max(tool_tilt_rad(self.robot.fk(q)) for q in np.linspace(*move.q, n + 1))
+        if tilt > self.options.max_tool_tilt_rad:
+            failures.append(Failure("transfer", _tilt_reason(tilt, self.options)))
+            return None
+        hit = self.world.first_contact_on_path(move.q)
+        if hit is not None:
+            failures.append(Failure("transfer", self._contact_reason("the joint move", hit)))
+            return None
+        return JointPath(move.q, float("nan"), tilt)
+
+    def _transit(
+        self, q_from: np.ndarray, q_to: np.ndarray, gripper: GripperState, failures: list[Failure]
+    ) -> tuple[Waypoint, ...] | None:
+        """``pre_grasp`` reached by a joint move, or through ``via`` when the direct one hits."""
+        target = WaypointTarget("pre_grasp", self.robot.fk(q_to), gripper)
+        direct = joint_move(q_from, q_to)
+        hit = self.world.first_contact_on_path(direct.q)
+        if hit is None:
+            return (self._waypoint(target, direct, "joint", holding=False),)
+        if self.q_via is not None:
+            q_via = unwrap_to(self.robot, self.q_via, q_from)
+            legs = joint_move(q_from, q_via), joint_move(q_via, q_to)
+            if all(self.world.first_contact_on_path(leg.q) is None for leg in legs):
+                via = WaypointTarget("via", self.robot.fk(q_via), gripper)
+                return (
+                    self._waypoint(via, legs[0], "joint", holding=False),
+                    self._waypoint(target, legs[1], "joint", holding=False),
+                )
+        failures.append(Failure("pre_grasp", self._contact_reason("the joint move", hit)))
+        return None
+
+    # ----------------------------------------------------------------- records
+    def _waypoint(
+        self, target: WaypointTarget, path: JointPath, kind: str, *, holding: bool
+    ) -> Waypoint:
+        q = path.q[-1]
+        every = max(1, int(round(self.options.clearance_every_m / self.options.line.knot_step_m)))
+        knots = list(range(0, len(path.q), every if kind == "line" else len(path.q)))
+        knots.append(len(path.q) - 1)
+        clearances = [self.world.clearance(path.q[i]).min_clearance_m for i in sorted(set(knots))]
+        segment = Segment(
+            kind=kind,  # type: ignore[arg-type]  # "line" or "joint"
+            q_path=path.q,
+            holding=holding,
+            min_clearance_m=min(clearances),
+            clearance_bound_m=self.world.margin_m / 2.0,
+            max_deviation_m=path.max_deviation_m,
+            max_tool_tilt_rad=path.max_tool_tilt_rad,
+        )
+        return Waypoint(target.name, q, self.robot.fk(q), clearances[-1], target.gripper, segment)
+
+    def _still(self, target: WaypointTarget, q: np.ndarray) -> Waypoint:
+        report = self.world.clearance(q)
+        return Waypoint(target.name, q, self.robot.fk(q), report.min_clearance_m, target.gripper)
+
+    # -------------------------------------------------------------------- misc
+    def _ik(
+        self,
+        T: np.ndarray,
+        q_seed: np.ndarray,
+        *,
+        restart_seed: int | None = None,
+        local: bool = False,
+    ) -> IKResult:
+        """IK refusing poses within the margin; ``local``: from ``q_seed`` only (same branch)."""
+        self.ik_solves += 1
+        ik = self.options.ik
+        if restart_seed is not None or local:
+            changes = {"seed": restart_seed} if restart_seed is not None else {"max_restarts": 0}
+            ik = dataclasses.replace(ik, **changes)
+        return solve_ik(self.robot, T, q_init=q_seed, options=ik,
+                        accept=lambda q: not self.world.within_margin(q))  # fmt: skip
+
+    def _ik_failure(self, waypoint: str, T: np.ndarray, result: IKResult) -> Failure:
+        if result.rejected:
+            report = self.world.clearance(result.q)
+            where = f"{report.closest[0]} vs {report.closest[1]}"
+            if report.self_collision:
+                why = "the arm touches itself"
+            elif report.min_clearance_m <= 0.0:
+                why = f"in contact ({where})"
+            else:
+                why = (
+                    f"closer than the margin {self.world.margin_m * 1e3:.1f} mm ({where}, "
+                    f"{report.min_clearance_m * 1e3:.2f} mm)"
+                )
+            return Failure(waypoint, f"every IK solution found is rejected: {why}", result)
+        return Failure(
+            waypoint,
+            f"unreachable: IK did not converge (best position error {result.error_pos_m * 1e3:.1f}"
+            f" mm, rotation error {result.error_rot_rad:.3f} rad) for the TCP at "
+            f"{np.round(T[:3, 3], 4).tolist()} m",
+            result,
+        )
+
+    def _contact_reason(self, what: str, q: np.ndarray) -> str:
+        report = self.world.clearance(q)
+        margin = self.world.margin_m * 1e3
+        if report.self_collision:
+            return f"{what} brings the arm within {margin:.1f} mm of itself"
+        where = f"{report.closest[0]} and {report.closest[1]}"
+        if report.min_clearance_m <= 0.0:
+            return f"{what} collides ({where} touch)"
+        return (
+            f"{what} passes {report.min_clearance_m * 1e3:.2f} mm from contact ({where}), inside "
+            f"the {margin:.1f} mm safety margin"
+        )
+
+
+_GRIPPER_HIT = (
+    "the gripper itself, on its straight vertical way down to this pose, is in collision with "
+    "a fixture or the board or closer to it than the safety margin (whatever the arm does)"
+)
+
+
+def _tilt_reason(tilt_rad: float, options: MotionOptions) -> str:
+    return (
+        f"holding the cable, the tool would tilt {np.degrees(tilt_rad):.1f} deg from straight down "
+        f"(limit {np.degrees(options.max_tool_tilt_rad):.1f} deg)"
+    )
+
+
+def _yaw_change(T_a: np.ndarray, T_b: np.ndarray) -> float:
+    c = float(np.clip((np.trace(T_a[:3, :3].T @ T_b[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
+    return float(np.arccos(c))
