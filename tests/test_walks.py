@@ -45,7 +45,7 @@ def test_configurations_parse(text, expected):
     ],
 )
 def test_bad_tokens_are_encoding_errors_naming_the_token(text, message):
-    with pytest.raises(EncodingError, match="") as info:
+    with pytest.raises(EncodingError) as info:
         configuration_from_string(text, name="--goal")
     assert message in str(info.value) and str(info.value).startswith("--goal")
 

@@ -150,8 +150,8 @@ def run(args: argparse.Namespace) -> int:
     with progress_for(args) as progress:
         loaded = load(args, progress)
         g = loaded.graph
+        progress("cables: the kinematic simulator, encoding", 0.0)
         simulator = simulator_for(loaded, "kinematic")
-        progress("cables: encoding", 0.0)
         cables = demo_cables(loaded, args.seed, simulator, args.html)
         progress("cables", 1.0)
         # the compiled kernels load once per process (and compile once per machine)
@@ -175,9 +175,8 @@ def run(args: argparse.Namespace) -> int:
                 from polyroute.robot import UR3
 
                 robot = UR3(T_world_base=loaded.scene.T_world_base)
-            except PolyrouteError as exc:
+            except PolyrouteError as exc:  # the page still shows the plan
                 robot_error = str(exc)
-            progress("robot", 1.0)
         from polyroute.viz import write_scene_html
 
         progress("page: writing the HTML", 0.0)

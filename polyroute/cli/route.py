@@ -229,8 +229,8 @@ def run(args: argparse.Namespace) -> int:
     with progress_for(args) as progress:
         loaded = load(args, progress)
         progress("encoding: the current and goal cables", 0.0)
+        goal = goal_argument(args.goal, loaded)  # a typo in a typed goal fails first
         current = checked_cable(args.current, loaded, name="current")
-        goal = goal_argument(args.goal, loaded)
         progress("encoding", 1.0)
         progress(f"planning: moves on the {args.engine} engine", 0.0)
         edit = plan_route(current, goal, directed=args.directed, graph=loaded.graph)
