@@ -2,6 +2,12 @@
 
 Prints the machine, then per target set: success rate, median and 95th-percentile time per
 solve, median and 95th-percentile iterations; then plan_motions time for a few synthetic steps.
+With ``--motions N``: the nist_board pipeline (bundled goals and N random start/goal pairs drawn
+by ``polyroute.sim.scenarios.random_cable``, seed 16) through ``plan_motions``, one row per plan:
+steps planned, max TCP deviation on line segments, max knot joint step while holding, flips
+(elbow or wrist-2 sign change between knots while holding, or a knot step > 0.5 rad), wraps
+(a knot step > pi), max tool tilt while holding, and contacts under an independent dense check
+(every knot gap re-sampled at 0.005 rad with the exact, margin-free collision test).
 Timings are informative only; no test asserts them.
 """
 
@@ -28,6 +34,7 @@ from polyroute.robot import (
     plan_motions,
     solve_ik,
 )
+from polyroute.robot.collision import segment_samples
 
 
 def cpu_model() -> str:
@@ -107,12 +114,22 @@ def box(lo, hi) -> ConvexCell:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer targets")
+    parser.add_argument(
+        "--motions",
+        type=int,
+        default=None,
+        metavar="N",
+        help="only the pipeline motions: bundled goals and N random pairs",
+    )
     args = parser.parse_args()
     print(f"platform : {platform.platform()}")
     print(f"cpu      : {cpu_model()}")
     print(f"python   : {sys.version.split()[0]}")
     print(f"numpy    : {np.__version__}")
     print(f"pinocchio: {version('pin')}  coal: {version('coal') if _has('coal') else '?'}")
+    if args.motions is not None:
+        motion_table(args.motions)
+        return
     robot = UR3()
     T = robot.T_world_base
     print(
@@ -182,6 +199,109 @@ def main() -> None:
         f"{sum(len(m.waypoints) for m in whole.steps)} waypoints, "
         f"min clearance {whole.min_clearance_m * 1e3:.1f} mm"
     )
+
+
+def pipeline_plans(n_random: int) -> tuple[object, object, list[tuple[str, object]]]:
+    """The nist_board scene, its decomposition and (name, ManipulationPlan) pairs."""
+    from polyroute.cable_files import read_cable
+    from polyroute.decomposition import decompose
+    from polyroute.encoding import encode
+    from polyroute.graph import build_graph
+    from polyroute.manipulation import manipulation_plan
+    from polyroute.routing import plan_route
+    from polyroute.scene import load_scene
+    from polyroute.sim import make_simulator
+    from polyroute.sim.scenarios import random_cable
+
+    scene = load_scene("nist_board")
+    dec = decompose(scene, backend="auto")
+    graph = build_graph(dec, scene)
+
+    def sim():
+        return make_simulator(scene, graph.fixture_pieces, engine="kinematic")
+
+    current = encode(read_cable(scene.folder / "cables" / "current.csv"), graph)
+    files = sorted((scene.folder / "goals").glob("*.csv")) + [scene.folder / "cables/goal.csv"]
+    out = []
+    for f in files:
+        goal = encode(read_cable(f), graph)
+        edit = plan_route(current, goal, graph=graph)
+        plan = manipulation_plan(edit, graph, current_points=current, goal_points=goal,
+                                 simulator=sim())  # fmt: skip
+        out.append((f.stem, plan))
+    rng = np.random.default_rng(16)
+    for k in range(n_random):
+        a = random_cable(graph, sim(), length_m=scene.cable_length_m, rng=rng)
+        b = random_cable(graph, sim(), length_m=scene.cable_length_m, rng=rng)
+        edit = plan_route(a.configuration, b.configuration, graph=graph)
+        plan = manipulation_plan(edit, graph, current_points=a.points_m, goal_points=b.points_m,
+                                 simulator=sim())  # fmt: skip
+        out.append((f"random_{k}", plan))
+    return scene, dec, out
+
+
+def motion_metrics(robot_plan, world) -> dict[str, float]:
+    """Invariants of a RobotPlan measured from its knots (see the module docstring)."""
+    dev = step_hold = tilt = 0.0
+    flips = wraps = contacts = 0
+    for motion in robot_plan.steps:
+        for _, seg in motion.segments:
+            q = seg.q_path
+            dq = np.abs(np.diff(q, axis=0))
+            wraps += int(np.sum(dq.max(axis=1) > np.pi))
+            if seg.kind == "line":
+                dev = max(dev, seg.max_deviation_m)
+            if seg.holding:
+                step_hold = max(step_hold, float(dq.max()))
+                tilt = max(tilt, seg.max_tool_tilt_rad)
+                sign = np.sign(np.column_stack([q[:, 2], np.sin(q[:, 4])]))
+                changed = np.any(sign[1:] != sign[:-1], axis=1) | (dq.max(axis=1) > 0.5)
+                flips += int(np.sum(changed)) if seg.kind == "line" else 0
+            for a, b in zip(q[:-1], q[1:], strict=True):
+                contacts += sum(
+                    world.in_collision(s) for s in segment_samples(a, b, max_step_rad=0.005)
+                )
+    return {"dev": dev, "step": step_hold, "tilt": tilt, "flips": flips, "wraps": wraps,
+            "contacts": contacts}  # fmt: skip
+
+
+def motion_table(n_random: int) -> None:
+    """Print one row per pipeline plan and the totals."""
+    from polyroute.robot import MotionPlanningError
+
+    scene, dec, plans = pipeline_plans(n_random)
+    robot = UR3(T_world_base=scene.T_world_base)
+    world = CollisionWorld(robot, board=BoardSpec.from_scene(scene),
+                           fixture_pieces=dec.fixture_pieces)  # fmt: skip
+    print(f"robot    : UR3, base {scene.T_world_base[:3, 3].round(3).tolist()} m (scene [robot])")
+    print()
+    print("| plan | steps | planned | s/step | dev mm | hold step rad | tilt deg | flips | wraps "
+          "| contacts | min clr mm |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    totals = {"plans": 0, "ok": 0, "flips": 0, "wraps": 0, "contacts": 0, "dev": 0.0}
+    for name, plan in plans:
+        t0 = time.perf_counter()
+        totals["plans"] += 1
+        try:
+            rp = plan_motions(robot, plan, scene, fixture_pieces=dec.fixture_pieces)
+        except MotionPlanningError as exc:
+            dt = (time.perf_counter() - t0) / max(len(plan.steps), 1)
+            print(f"| {name} | {len(plan.steps)} | failed at {exc.step}/{exc.waypoint} | "
+                  f"{dt:.1f} | | | | | | | |")  # fmt: skip
+            continue
+        dt = (time.perf_counter() - t0) / max(len(plan.steps), 1)
+        m = motion_metrics(rp, world)
+        totals["ok"] += 1
+        for key in ("flips", "wraps", "contacts"):
+            totals[key] += m[key]
+        totals["dev"] = max(totals["dev"], m["dev"])
+        print(f"| {name} | {len(plan.steps)} | yes | {dt:.1f} | {m['dev'] * 1e3:.3f} | "
+              f"{m['step']:.3f} | {np.degrees(m['tilt']):.2f} | {m['flips']} | {m['wraps']} | "
+              f"{m['contacts']} | {rp.min_clearance_m * 1e3:.2f} |")  # fmt: skip
+    print()
+    print(f"planned {totals['ok']}/{totals['plans']} plans; on those: {totals['flips']} flips, "
+          f"{totals['wraps']} wraps, max line deviation {totals['dev'] * 1e3:.3f} mm, "
+          f"{totals['contacts']} dense-check contacts")  # fmt: skip
 
 
 def _endpoints(steps: list[Step], planned) -> tuple[Point, Point]:
