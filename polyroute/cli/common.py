@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,7 @@ import numpy as np
 
 from polyroute.decomposition import BACKENDS, DEFAULT_TIME_LIMIT_S, Decomposition, decompose
 from polyroute.graph import SpatialGraph, build_graph
-from polyroute.progress import NullProgress, ProgressCallback, TerminalProgress, no_progress
+from polyroute.progress import NullProgress, ProgressCallback, TerminalProgress
 from polyroute.scene import WorkCell, load_scene
 
 #: Version of the JSON documents the CLI writes (see docs/cli.md).
@@ -78,16 +79,15 @@ def load(args: argparse.Namespace, progress: ProgressCallback | None = None) -> 
     ``progress`` shows the decomposition (default: a bar on stderr unless ``--quiet``).
     """
     scene = load_scene(args.scene)
-    if progress is None:
-        progress = no_progress if args.quiet else TerminalProgress(sys.stderr)
-    decomposition = decompose(
-        scene,
-        backend=args.backend,
-        cache=not args.no_cache,
-        cache_dir=args.cache_dir,
-        progress=progress,
-        time_limit_s=getattr(args, "time_limit_s", DEFAULT_TIME_LIMIT_S),
-    )
+    with progress_for(args) if progress is None else nullcontext(progress) as shown:
+        decomposition = decompose(
+            scene,
+            backend=args.backend,
+            cache=not args.no_cache,
+            cache_dir=args.cache_dir,
+            progress=shown,
+            time_limit_s=getattr(args, "time_limit_s", DEFAULT_TIME_LIMIT_S),
+        )
     return LoadedScene(scene, decomposition, build_graph(decomposition, scene))
 
 
