@@ -273,12 +273,13 @@ def build_graph(
         raise GraphError("cannot build a spatial graph from zero cells")
     faces = [cell_faces(cell, tol.plane_m) for cell in cells]
     # where cells hold fixture material, portals are cut to free space
-    cut_by = blockers([piece for _, piece in pieces]) if hold_fixtures else []
+    every_piece = blockers([piece for _, piece in pieces])
+    cut_by = every_piece if hold_fixtures else []
     graph = nx.Graph()
     graph.add_nodes_from([OUTSIDE, *range(len(cells))])
     portals: dict[tuple[int, int], Portal] = {}
-    for a, b in candidate_pairs(cells, tol.plane_m):
-        portal = shared_face(a, b, faces[a], faces[b], tol, cut_by)
+    for a, b in candidate_pairs(cells, max(tol.plane_m, tol.gap_m)):
+        portal = shared_face(a, b, faces[a], faces[b], tol, cut_by, every_piece)
         if portal is not None:
             portals[(a, b)] = portal
     for k, portal in outside_portals(faces, scene, tol, cut_by).items():

@@ -34,8 +34,16 @@ OVERLAP_DEPTH_M = 1e-4
 def junction_table(graph: SpatialGraph, *, tol: Tolerances = TOL) -> JunctionTable:
     """The junctions of ``graph``: maximal sets of free cells round a common free point."""
     points = _candidate_points(graph.cells, tol.merge_m)
+    clearance_m = graph.fixture_distance_m(points)
+    free_point = clearance_m > FREE_MARGIN_M
+    # across a thin gap (a portal of tol.gap_m) cells meet within gap_m of a point; that point
+    # must then keep gap_m from every fixture, so no fixture fits between it and the cells
     members = _members(graph.cells, points, tol.plane_m)
-    free_point = graph.fixture_distance_m(points) > FREE_MARGIN_M
+    roomy = np.flatnonzero(clearance_m > tol.gap_m + FREE_MARGIN_M)
+    for k, cells in zip(
+        roomy.tolist(), _members(graph.cells, points[roomy], tol.gap_m), strict=True
+    ):
+        members[k] = cells
     overlapping = _cells_overlapping_fixtures(graph, members, OVERLAP_DEPTH_M)
     found: dict[tuple[int, ...], np.ndarray] = {}
     groups: dict[tuple[int, ...], list[int]] = {}

@@ -1,10 +1,11 @@
 """Portals: the faces two cells share, read from the cells' geometry alone.
 
 Two cells share a portal when they have opposite, coincident facet planes whose face polygons
-overlap with positive area; a cell's face on a side wall of the work volume is its portal to the
-outside. Where cells hold fixture material (the ``corners`` backend), the sections of the
-fixture pieces in the face's plane are taken off: a face through fixture material only is no
-portal, and the centre of a portal is a free point of it.
+overlap with positive area, or nearly opposite planes at most ``Tolerances.gap_m`` apart with free
+space between them (a thin gap where a decomposition cut a sliver away); a cell's face on a side
+wall of the work volume is its portal to the outside. Where cells hold fixture material (the
+``corners`` backend), the sections of the fixture pieces in the face's plane are taken off: a face
+through fixture material only is no portal, and the centre of a portal is a free point of it.
 """
 
 from __future__ import annotations
@@ -21,6 +22,10 @@ from polyroute.scene import WorkCell
 from polyroute.sequences import OUTSIDE
 from polyroute.tolerances import Tolerances
 
+#: Faces across a thin gap may be this far from antiparallel (1 - cos; 1e-6 is 1.4 mrad): the
+#: planes of two CoACD cells on either side of a cut-away sliver are rarely exactly parallel.
+GAP_COS_TOL = 1e-6
+
 
 @dataclass(frozen=True)
 class Portal:
@@ -33,6 +38,8 @@ class Portal:
         centre_m: (3,) centre of the shared face, world frame [m].
         normal: (3,) unit normal of the face pointing from ``u`` into ``v`` (for ``u = -1``,
             from the outside into the cell).
+        gap_m: width of the free gap between the two cells' faces (0 for a shared face); the
+            centre lies in the gap's middle plane [m].
     """
 
     u: int
@@ -40,6 +47,7 @@ class Portal:
     area_m2: float
     centre_m: np.ndarray
     normal: np.ndarray
+    gap_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -94,6 +102,7 @@ def _overlap_portal(
     pts_v: np.ndarray,
     tol: Tolerances,
     blockers: Sequence[Blocker] = (),
+    gap_m: float = 0.0,
 ) -> Portal | None:
     """The shared face of two coplanar face polygons, less the fixtures cut by the plane."""
     basis = _plane_basis(normal)
@@ -114,7 +123,9 @@ def _overlap_portal(
         centre_2d = shared.representative_point()
     c2 = np.asarray(centre_2d.coords[0])
     centre = c2 @ basis - offset * normal
-    return Portal(u=u, v=v, area_m2=float(shared.area), centre_m=centre, normal=normal.copy())
+    return Portal(
+        u=u, v=v, area_m2=float(shared.area), centre_m=centre, normal=normal.copy(), gap_m=gap_m
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,14 +169,39 @@ def shared_face(
     faces_b: list[Face],
     tol: Tolerances,
     cut_by: Sequence[Blocker] = (),
+    gap_cut_by: Sequence[Blocker] = (),
 ) -> Portal | None:
-    """The largest portal between cells ``a`` and ``b`` over their opposite coincident faces."""
+    """The largest portal between cells ``a`` and ``b`` over their opposite faces.
+
+    Faces on one plane (within ``tol.plane_m``) are cut by ``cut_by``; faces with a thin gap
+    between them (up to ``tol.gap_m``) by ``gap_cut_by`` in the gap's middle plane, so that a gap
+    through fixture material (a thin wall) is no portal.
+    """
     best: Portal | None = None
     for fa in faces_a:
         for fb in faces_b:
-            if np.dot(fa.normal, fb.normal) > -1 + 1e-9 or abs(fa.offset + fb.offset) > tol.plane_m:
+            cos = float(np.dot(fa.normal, fb.normal))
+            if cos > -1 + GAP_COS_TOL:
                 continue
-            portal = _overlap_portal(a, b, fa.normal, fa.offset, fa.points, fb.points, tol, cut_by)
+            coincident = cos <= -1 + 1e-9 and abs(fa.offset + fb.offset) <= tol.plane_m
+            offset, gap_m = fa.offset, 0.0
+            if not coincident:  # a thin gap: b's face lies beyond a's, nearly parallel
+                beyond_m = fb.points @ fa.normal + fa.offset
+                if beyond_m.min() < -tol.plane_m or beyond_m.max() > tol.gap_m:
+                    continue
+                gap_m = float(beyond_m.max())
+                offset -= float(beyond_m.mean()) / 2  # the gap's middle plane
+            portal = _overlap_portal(
+                a,
+                b,
+                fa.normal,
+                offset,
+                fa.points,
+                fb.points,
+                tol,
+                cut_by if coincident else gap_cut_by,
+                gap_m,
+            )
             if portal is not None and (best is None or portal.area_m2 > best.area_m2):
                 best = portal
     return best

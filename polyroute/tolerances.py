@@ -13,6 +13,9 @@ class Tolerances:
         merge_m: points closer than this are the same point [m].
         plane_m: distance within which a point lies on a plane [m].
         contact_area_m2: smallest shared face area that makes two cells adjacent [m^2].
+        gap_m: opposite faces of two cells at most this far apart, with free space between
+            them, are a portal: a decomposition may leave a gap that thin where it cut a
+            sliver away, and no cell fits in it (cells are at least 1 mm wide) [m].
         fixture_overlap_m3: largest volume a cell may share with a fixture [m^3].
         penetration_m: how deep a cable sample may sit inside a fixture before the cable is
             said to pass through it (perception noise) [m].
@@ -22,6 +25,7 @@ class Tolerances:
     merge_m: float = 1e-7
     plane_m: float = 1e-6
     contact_area_m2: float = 1e-8
+    gap_m: float = 1e-4
     fixture_overlap_m3: float = 1e-9
     penetration_m: float = 2e-3
     volume_rel: float = 1e-6

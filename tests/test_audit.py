@@ -21,14 +21,13 @@ from conftest import taken
 
 SCENES = available_scenes()
 
-_SLACK = "issue 13 item 4: slack reduction keeps loops that enclose no fixture"
+_SLACK = (
+    "issue 13 item 4: slack reduction keeps a detour that encloses no fixture but spans several "
+    "junctions (under a shelf, 9 cells one way and 5 the other)"
+)
 
 #: (backend, scene, check) -> the issue 13 item that makes the check fail today.
 KNOWN: dict[tuple[str, str, str], str] = {
-    ("coacd", "two_level", "pairs"): (
-        "issue 13 item 1: a cable through the L-shaped tunnel is refused: a sliver cut away "
-        "there leaves a gap no cell holds (the encoder names it), so cells 9 and 26 are apart"
-    ),
     # the rack: corners and layered refuse it (its loops lean), checked by conftest.taken
     ("coacd", "rack", "pairs"): _SLACK,
 }

@@ -111,8 +111,10 @@ def test_graph_is_connected_and_reaches_the_outside(corpus, name):
         assert u < v and portal.area_m2 > 0
         if u >= 0:  # the portal centre lies on both cells
             # (within the plane tolerance; a portal under 1 mm^2 between CoACD hulls, whose
-            # vertices are found within that tolerance of each face, within a few of it)
-            bound_m = TOL.plane_m * (1 if portal.area_m2 >= 1e-6 else 5)
+            # vertices are found within that tolerance of each face, within a few of it; a
+            # portal across a thin gap lies in its middle, half the gap from either cell)
+            bound_m = TOL.plane_m * (1 if portal.area_m2 >= 1e-6 else 5) + portal.gap_m / 2
+            assert portal.gap_m <= TOL.gap_m
             for w in (u, v):
                 assert g.cells[w].signed_distance_bound(portal.centre_m[None])[0] <= bound_m
         if g.cells_hold_fixtures:  # portals are cut to free space: a cable can pass there

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -163,7 +165,7 @@ def test_freeing_an_end_is_one_step_that_stops_at_the_tunnel(loaded_scenes, name
             assert path[0] == step.staging and path[-1] == tunnel and g.is_walk(tuple(path))
             assert g.graspable_mask[path[0] + 1] or path == [before, tunnel]
             laid = (*path[:-1], *kept) if move.end == "head" else (*kept, *path[-2::-1])
-            assert step.result == reduce_slack(laid)
+            assert step.result == reduce_slack(laid, g.junctions)
 
 
 def test_unit_costs_rank_by_the_unit_distance(loaded_scenes):
@@ -235,26 +237,46 @@ def assert_end_grasp(g, cable, sample, end):
         assert sample == roomy[np.argmin(np.abs(roomy - tip))]
 
 
+def _one_element_free_end_cases(g, *, tries: int, seed: int = 0):
+    """(current, moves) pairs whose free_end step leaves a one-element configuration: the head
+    range runs through a tunnel and back into the staging cell, so the freed cable is
+    slack-reduced to the staging cell alone. Found by a seeded search over random walks."""
+    rng = np.random.default_rng(seed)
+    cells = [v for v in g.vertices if v >= 0]
+
+    def random_walk(length):
+        out = [int(rng.choice(cells))]
+        for _ in range(length - 1):
+            out.append(int(rng.choice(g.neighbors(out[-1]))))
+        return tuple(reduce_slack(out))
+
+    for _ in range(tries):
+        current = random_walk(int(rng.integers(3, 7)))
+        goal = random_walk(int(rng.integers(3, 8)))
+        if len(current) < 2 or not any(g.is_tunnel(v) for v in current):
+            continue
+        plan = plan_route(current, goal, graph=g)
+        moves = [
+            m
+            for m in candidate_moves(plan, g)
+            if any(s.phase == "free_end" and len(s.result) == 1 for s in m.steps)
+        ]
+        if moves:
+            yield current, moves
+
+
 def test_a_free_end_step_that_leaves_only_the_staging_cell_is_realised(loaded_scenes):
-    # two_level: the head range runs through a tunnel and back into the staging cell, so the
-    # freed cable is slack-reduced to the staging cell alone (a one-element configuration)
     g = loaded_scenes["two_level"].graph
-    current, goal = (12, 9, 11, 5), (0, 5, 33, 10, 5, 0)
-    assert g.is_walk(current) and g.is_walk(goal)
-    plan = plan_route(current, goal, graph=g)
-    moves = [
-        m
-        for m in candidate_moves(plan, g)
-        if any(s.phase == "free_end" and len(s.result) == 1 for s in m.steps)
-    ]
-    assert moves
-    points = encode(cable_through_walk(g, list(current)), g)
-    assert points.vertices == current
-    for move in moves:
-        realised = realise(move, g, current=points, goal=None)
-        staged = realised.steps[0]
-        assert staged.phase == "free_end" and staged.result == move.steps[0].result
-        assert locate_one(g, staged.place.position_m) == move.steps[0].staging
+    cases = list(itertools.islice(_one_element_free_end_cases(g, tries=3000), 3))
+    assert cases, "no one-element free_end step in 3000 random pairs on two_level"
+    for current, moves in cases:
+        points = encode(cable_through_walk(g, list(current)), g)
+        assert points.vertices == current
+        for move in moves:
+            realised = realise(move, g, current=points, goal=None)
+            staged = realised.steps[0]
+            assert staged.phase == "free_end" and staged.result == move.steps[0].result
+            assert locate_one(g, staged.place.position_m) == move.steps[0].staging
 
 
 def locate_one(g, point):

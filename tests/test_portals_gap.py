@@ -1,0 +1,65 @@
+"""Portals across thin gaps: a decomposition that cut a sliver away leaves its neighbours a hair
+apart, and they stay adjacent unless fixture material fills the gap (issue 13, item 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from polyroute.decomposition.base import ConvexCell, Decomposition
+from polyroute.graph import build_graph
+from polyroute.scene import scene_from_dict
+from polyroute.tolerances import TOL
+
+SCENE = scene_from_dict({"board": {"size_m": [0.1, 0.1]}, "work_volume": {"height_m": 0.05}})
+
+
+def _box(lo: list[float], hi: list[float], *, tilt: float = 0.0) -> ConvexCell:
+    """An axis-aligned box; ``tilt`` moves its +x face's top edge by that much along x [m]."""
+    x0, y0, z0 = lo
+    x1, y1, z1 = hi
+    points = np.array(
+        [[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)], dtype=float
+    )
+    points[(points[:, 0] == x1) & (points[:, 2] == z1), 0] += tilt
+    return ConvexCell.from_points(points)
+
+
+def _graph(cells: list[ConvexCell], pieces: tuple = ()) -> object:
+    return build_graph(Decomposition(tuple(cells), pieces, "test", 0.0), SCENE)
+
+
+@settings(max_examples=25, deadline=None)
+@given(gap_m=st.floats(0.0, 5e-4), tilt_m=st.floats(-2e-5, 2e-5))
+def test_cells_a_thin_free_gap_apart_are_adjacent(gap_m: float, tilt_m: float) -> None:
+    """Against the plain rule: adjacent exactly when the gap is at most ``gap_m`` everywhere."""
+    left = _box([-0.02, -0.01, 0.0], [0.0, 0.01, 0.02], tilt=tilt_m)
+    right = _box([gap_m + max(tilt_m, 0.0), -0.01, 0.0], [0.02, 0.01, 0.02])
+    widest_m = gap_m + max(tilt_m, 0.0) - min(tilt_m, 0.0)
+    graph = _graph([left, right])
+    expected = widest_m <= TOL.gap_m or (gap_m == 0.0 and tilt_m == 0.0)
+    if abs(widest_m - TOL.gap_m) < 1e-7:
+        return  # on the boundary, rounding decides
+    assert graph.has_edge(0, 1) == expected, (gap_m, tilt_m)
+
+
+def test_a_gap_portal_lies_in_the_middle_of_the_gap() -> None:
+    graph = _graph(
+        [_box([-0.02, -0.01, 0.0], [0.0, 0.01, 0.02]), _box([5e-5, -0.01, 0.0], [0.02, 0.01, 0.02])]
+    )
+    portal = graph.portal(0, 1)
+    assert portal.gap_m == pytest.approx(5e-5, abs=1e-9)
+    centre = portal.centre_m
+    board = np.linalg.inv(SCENE.T_world_board) @ np.append(centre, 1.0)
+    assert board[0] == pytest.approx(2.5e-5, abs=1e-9)
+
+
+def test_a_thin_wall_in_the_gap_is_no_portal() -> None:
+    """The same 80 um gap, filled by a fixture sheet: the cells on its two sides are apart."""
+    left = _box([-0.02, -0.01, 0.0], [0.0, 0.01, 0.02])
+    right = _box([8e-5, -0.01, 0.0], [0.02, 0.01, 0.02])
+    sheet = _box([1e-5, -0.02, 0.0], [7e-5, 0.02, 0.03])
+    assert _graph([left, right]).has_edge(0, 1)
+    assert not _graph([left, right], (("sheet", sheet),)).has_edge(0, 1)
