@@ -7,6 +7,7 @@ import argparse
 import numpy as np
 
 from polyroute.cli.common import add_scene_arguments, load, print_json
+from polyroute.decomposition import Decomposition, polytopes
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -63,16 +64,42 @@ def run(args: argparse.Namespace) -> int:
         f"graph           {g.graph.number_of_nodes()} vertices (with -1), "
         f"{g.graph.number_of_edges()} edges, {len(g.neighbors(-1))} cells on the outside"
     )
-    held = (
-        "; the cells hold the fixture material around their corners (the corners backend)"
-        if d.report.get("cells_hold_fixtures")
-        else ""
-    )
+    print(f"free volume     {_volume_line(d, float(volumes.sum()))}")
+    widths_mm = np.array([polytopes.width_m(c.vertices_m, c.equations) for c in d.cells]) * 1e3
+    thinnest = int(np.argmin(widths_mm))
     print(
-        f"free volume     {d.free_volume_m3 * 1e6:.3f} cm^3; cells sum to "
-        f"{volumes.sum() * 1e6:.3f} cm^3{held}"
+        f"cells           smallest {_cm3(volumes.min())}, largest {_cm3(volumes.max())}; "
+        f"thinnest {widths_mm[thinnest]:.2f} mm across (cell {thinnest})"
     )
-    print(f"smallest cell   {volumes.min() * 1e6:.4f} cm^3, largest {volumes.max() * 1e6:.3f} cm^3")
     if "decompose_time_s" in d.report:
         print(f"decompose time  {d.report['decompose_time_s']:.3f} s (when computed)")
     return 0
+
+
+def _cm3(volume_m3: float) -> str:
+    """A volume in cm^3, or in mm^3 when under a tenth of a cm^3."""
+    return f"{volume_m3 * 1e6:.3f} cm^3" if volume_m3 >= 1e-7 else f"{volume_m3 * 1e9:.3f} mm^3"
+
+
+def _volume_line(d: Decomposition, cells_m3: float) -> str:
+    """The free volume, the cells' sum, and what makes them differ, from the backend's report."""
+    line = f"{_cm3(d.free_volume_m3)}; cells sum to {_cm3(cells_m3)}"
+    if d.report.get("cells_hold_fixtures"):
+        return (
+            f"{line}: they also hold {_cm3(cells_m3 - d.free_volume_m3)} of fixture material "
+            f"around their corners (the corners backend's cells have fixtures as corners)"
+        )
+    parts = {
+        "as prisms of leaning or mesh fixture pieces": d.report.get("prism_approximation_m3", 0.0),
+        "in gaps too thin for a cable": d.report.get("dropped_thin_gaps_m3", 0.0),
+        "dropped by the backend": d.report.get("dropped_volume_m3", 0.0),
+    }
+    missing_m3 = d.free_volume_m3 - cells_m3
+    if abs(missing_m3) <= 1e-6 * d.free_volume_m3:
+        return f"{line} (equal within 1e-6)"
+    named = [f"{_cm3(v)} {what}" for what, v in parts.items() if v > 0]
+    rest_m3 = missing_m3 - sum(parts.values())
+    named.append(f"{_cm3(abs(rest_m3))} {'more' if rest_m3 < 0 else 'less'} from rounding")
+    return f"{line}, {_cm3(abs(missing_m3))} {'less' if missing_m3 > 0 else 'more'}: " + ", ".join(
+        named
+    )

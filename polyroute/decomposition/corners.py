@@ -53,7 +53,7 @@ from polyroute.errors import DecompositionError
 from polyroute.progress import ProgressCallback, no_progress
 from polyroute.scene import WorkCell
 
-VERSION = "3"
+VERSION = "4"
 #: Refinement levels of an obstacle: shrunk to its skeleton, to its convex hull, or cut exactly.
 SKELETON, HULL, EXACT = 0, 1, 2
 

@@ -33,7 +33,7 @@ from polyroute.errors import DecompositionError
 from polyroute.progress import ProgressCallback, no_progress
 from polyroute.scene import WorkCell
 
-VERSION = "3"
+VERSION = "4"
 
 
 @dataclass(frozen=True)
