@@ -197,6 +197,11 @@ def encode(
     Raises:
         EncodingError: malformed points, or the cable passes through a fixture.
     """
+    if not isinstance(graph, SpatialGraph):
+        raise EncodingError(
+            f"graph must be a SpatialGraph (polyroute.graph.build_graph), "
+            f"got {type(graph).__name__}"
+        )
     options = options or _DEFAULT_OPTIONS
     if not isinstance(options, EncodeOptions):
         raise EncodingError(f"options must be an EncodeOptions, got {type(options).__name__}")

@@ -68,7 +68,10 @@ class SceneNotFoundError(NotFoundError, SceneError):
         if kind == "scene":
             from pathlib import Path
 
-            tried = Path(name).expanduser().absolute()
+            try:
+                tried = Path(name).expanduser().absolute()
+            except RuntimeError:  # "~user/..." for an unknown user
+                tried = Path(name).absolute()
             bundled = ", ".join(self.valid) or "(none)"
             self.args = (
                 f"no scene {name!r}: tried it as a path ({str(tried)!r}: no scene.toml file, "

@@ -28,6 +28,7 @@ from hypothesis import strategies as st
 
 import polyroute.cli as cli
 from polyroute.cable_files import MAX_POINTS
+from polyroute.decomposition import decompose
 from polyroute.encoding import EncodeOptions, encode, read_cable
 from polyroute.errors import (
     DecompositionError,
@@ -439,3 +440,26 @@ def test_any_json_line_gets_one_answer(cases, only_plan, capsys):
         _, out, _ = run_batch(path, capsys)
     assert [r["line"] for r in out] == list(range(1, len(lines) + 1))
     assert not any("internal error" in r.get("error", "") for r in out)
+
+
+# --- API arguments of the wrong kind ------------------------------------------------------------
+
+
+def test_api_arguments_of_the_wrong_kind_are_refused(nist_graph, tmp_path):
+    """Found by hand beyond the corpus: what used to escape as RuntimeError, TypeError or
+    AttributeError."""
+    with pytest.raises(SceneError, match="tried it as a path"):
+        load_scene("~no-such-user-of-this-machine/scene")  # expanduser raises RuntimeError
+    scene = load_scene("nist_board")
+    with pytest.raises(DecompositionError, match="cache_dir must be a folder path"):
+        decompose(scene, cache_dir=5)
+    points = np.column_stack([np.linspace(-0.1, 0.1, 20), np.zeros(20), np.full(20, 0.01)])
+    for graph in (None, "nist_board", object()):
+        with pytest.raises(EncodingError, match="graph must be a SpatialGraph"):
+            encode(points, graph)
+    with pytest.raises(RoutingError, match="graph must be a spatial graph"):
+        plan_route([1, 2], [2, 1], graph="x")
+    for flag in ({"directed": "yes"}, {"reduce_slack": 1}, {"directed": None}):
+        with pytest.raises(RoutingError, match="must be True or False"):
+            plan_route([1, 2], [2, 1], **flag)
+    assert plan_route([1, 2], [2, 1], directed=np.True_).directed

@@ -8,6 +8,7 @@ returns the cells in the world frame.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from pathlib import Path
 from typing import Literal
@@ -95,6 +96,10 @@ def decompose(
         DecompositionError: unknown backend, wrong options type, a backend failure, or
             the work ran past ``time_limit_s``.
     """
+    if cache_dir is not None and not isinstance(cache_dir, str | os.PathLike):
+        raise DecompositionError(
+            f"cache_dir must be a folder path (str or os.PathLike), got {type(cache_dir).__name__}"
+        )
     if backend == "auto":
         backend = auto_backend(scene)
     run, version, options = _backend(backend, options)

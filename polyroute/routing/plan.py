@@ -313,6 +313,16 @@ def _plan(
     sequences itself (vertices beyond the graph, slack to reduce); only when it finds
     something do the checks and the reduction run here, and the plan is made again.
     """
+    for flag, value in (("directed", directed), ("reduce_slack", slack)):
+        if not isinstance(value, bool | np.bool_):
+            raise RoutingError(f"{flag} must be True or False, got {value!r}")
+    if graph is not None and not (
+        hasattr(graph, "has_vertex") and hasattr(graph, "tunnel_vertices")
+    ):
+        raise RoutingError(
+            f"graph must be a spatial graph (polyroute.graph.build_graph), got "
+            f"{type(graph).__name__}"
+        )
     cur, gol, tunnel_set, limit = _validated(current, goal, tunnels, graph)
     if (len(cur) + 1) * (len(gol) + 1) > MAX_CELLS:
         raise RoutingError(
