@@ -25,6 +25,10 @@ from polyroute.robot.model import RobotModel
 
 FixturePiece = ConvexCell | tuple[str, ConvexCell]
 
+#: Clearance levels of the path check, in multiples of ``margin_m``: a configuration clear by
+#: ``k * margin_m`` lets the next check be about ``k / 2`` times further away.
+CLEARANCE_LEVELS = (1.0, 4.0, 16.0, 64.0)
+
 
 @dataclass(frozen=True)
 class BoardSpec:
@@ -144,13 +148,32 @@ class CollisionWorld:
         self._gd_world = pin.GeometryData(gm)  # distances to the work cell only
         for k in range(n_self):
             self._gd_world.deactivateCollisionPair(k)
-        self._gd_margin = pin.GeometryData(gm)  # contact = closer than margin_m
-        for request in self._gd_margin.collisionRequests:
-            request.security_margin = self.margin_m
+        # contact = closer than the level; level 0 is margin_m, the others let
+        # first_contact_on_path take longer steps where the clearance is larger
+        self.levels_m = tuple(self.margin_m * f for f in CLEARANCE_LEVELS)
+        self._gd_levels = []
+        for level in self.levels_m:
+            gd = pin.GeometryData(gm)
+            for request in gd.collisionRequests:
+                request.security_margin = level
+            self._gd_levels.append(gd)
+        self._gd_margin = self._gd_levels[0]
+        self._clearances: dict[bytes, ClearanceReport] = {}
         self._n_self = n_self
         self._radii = _motion_radii(robot.model, gm, moving)
         self._names = [g.name for g in gm.geometryObjects]
         self._pairs = [(p.first, p.second) for p in gm.collisionPairs]
+        self._local_corners = {g: _local_corners(gm.geometryObjects[g]) for g in moving + env}
+        world = self._pairs[n_self:]
+        self._box_geoms = moving
+        self._world_first = [a for a, _ in world]
+        env_boxes = {}
+        for e in env:
+            M = gm.geometryObjects[e].placement
+            pts = self._local_corners[e] @ M.rotation.T + M.translation
+            env_boxes[e] = (pts.min(axis=0), pts.max(axis=0))
+        self._env_lo = np.array([env_boxes[b][0] for _, b in world]).reshape(-1, 3)
+        self._env_hi = np.array([env_boxes[b][1] for _, b in world]).reshape(-1, 3)
 
     @staticmethod
     def _add(gm: Any, name: str, shape: Any, placement: Any) -> int:
@@ -197,25 +220,62 @@ class CollisionWorld:
         return bool(pin.computeCollisions(r.model, r.data, self._gm, self._gd, q, True))
 
     def clearance(self, q: np.ndarray) -> ClearanceReport:
-        """Distances to the work cell and the self-collision state at ``q``."""
+        """Distances to the work cell and the self-collision state at ``q``.
+
+        Exact distances are computed pair by pair in the order of their bounding-box distance
+        (a lower bound), stopping once that bound reaches the smallest distance found; the same
+        answer as every pair's distance, from a few pairs. Answers are kept per ``q``.
+        """
         pin = self._pin
         r = self.robot
         q = r.check_q(q)
+        key = q.tobytes()
+        known = self._clearances.get(key)
+        if known is not None:
+            return known
+        gd = self._gd_world
         pin.computeCollisions(r.model, r.data, self._gm, self._gd, q, False)
         hits = [res.isCollision() for res in self._gd.collisionResults]
         self_hit = any(hits[: self._n_self])
         world_hit = any(hits[self._n_self :])
         best, closest = np.inf, ("", "")
         if self.n_world_pairs:
-            pin.computeDistances(r.model, r.data, self._gm, self._gd_world, q)
-            for k in range(self._n_self, len(self._pairs)):
-                d = self._gd_world.distanceResults[k].min_distance
-                if hits[k]:
-                    d = min(d, 0.0)
+            pin.updateGeometryPlacements(r.model, r.data, self._gm, gd, q)
+            lower = self._box_distances(gd)
+            found: dict[int, float] = {}  # world pair -> distance
+            for j in np.argsort(lower):
+                if lower[j] >= min(found.values(), default=np.inf):
+                    break
+                found[int(j)] = self._distance(gd, self._n_self + int(j))
+            for j in range(len(lower)):  # pairs in contact count whatever their box distance
+                if hits[self._n_self + j] and j not in found:
+                    found[j] = self._distance(gd, self._n_self + j)
+            for j, d in found.items():
+                k = self._n_self + j
+                d = min(d, 0.0) if hits[k] else d
                 if d < best:
                     a, b = self._pairs[k]
-                    best, closest = float(d), (self._names[a], self._names[b])
-        return ClearanceReport(self_hit or world_hit, self_hit, best, closest)
+                    best, closest = d, (self._names[a], self._names[b])
+        report = ClearanceReport(self_hit or world_hit, self_hit, best, closest)
+        if len(self._clearances) > 100_000:
+            self._clearances.clear()
+        self._clearances[key] = report
+        return report
+
+    def _distance(self, gd: Any, pair: int) -> float:
+        return float(self._pin.computeDistance(self._gm, gd, pair).min_distance)
+
+    def _box_distances(self, gd: Any) -> np.ndarray:
+        """Distance between the world-aligned boxes of each work-cell pair (a lower bound) [m]."""
+        boxes = {}
+        for g in self._box_geoms:
+            M = gd.oMg[g]
+            pts = self._local_corners[g] @ M.rotation.T + M.translation
+            boxes[g] = (pts.min(axis=0), pts.max(axis=0))
+        lo = np.array([boxes[a][0] for a in self._world_first])
+        hi = np.array([boxes[a][1] for a in self._world_first])
+        gap = np.maximum(0.0, np.maximum(self._env_lo - hi, lo - self._env_hi))
+        return np.linalg.norm(gap, axis=1)
 
     def within_margin(self, q: np.ndarray) -> bool:
         """Whether any checked pair (self or work cell) is closer than ``margin_m`` at ``q``."""
@@ -232,32 +292,52 @@ class CollisionWorld:
         return float(np.max(self._radii @ np.abs(np.asarray(dq, dtype=float))))
 
     def path_samples(self, q_path: np.ndarray) -> int:
-        """Number of checks :meth:`first_contact_on_path` makes along ``q_path``."""
-        qs = np.asarray(q_path, dtype=float)
-        return 1 + sum(self._n_sub(b - a) for a, b in zip(qs[:-1], qs[1:], strict=True))
-
-    def _n_sub(self, dq: np.ndarray) -> int:
-        return max(1, int(np.ceil(self.motion_bound_m(dq) / self.margin_m)))
+        """Number of configurations :meth:`first_contact_on_path` checks along ``q_path``."""
+        return self._walk(q_path)[1]
 
     def first_contact_on_path(self, q_path: np.ndarray) -> np.ndarray | None:
         """The first configuration of a piecewise-linear joint path closer than ``margin_m``.
 
-        Each straight piece is cut so that no robot point moves more than ``margin_m`` between
-        checks (:meth:`motion_bound_m`), and each check asks for a clearance of ``margin_m``.
-        Any configuration between two passed checks is within ``margin_m / 2`` of one of them,
-        so the work cell is at least ``margin_m / 2`` away and no two links touch (each moved at
-        most ``margin_m / 2``): a ``None`` answer is a proof of no contact, not a sample.
+        Each checked configuration gets the largest clearance level ``c`` of
+        :attr:`levels_m` it passes (one collision query with security margin ``c`` per level
+        tried; ``margin_m`` is the smallest). The next check is where no robot point has moved
+        more than ``c / 2 + margin_m / 2`` (:meth:`motion_bound_m`). Any configuration between
+        two passed checks (levels ``c_a``, ``c_b``) is within ``c_a / 2`` of the first or
+        ``c_b / 2`` of the second, so the work cell is at least ``margin_m / 2`` away and no two
+        links touch (each moved at most half the clearance they had): a ``None`` answer is a
+        proof of no contact, not a sample. With one level this is a uniform ``margin_m`` step.
         """
+        return self._walk(q_path)[0]
+
+    def _walk(self, q_path: np.ndarray) -> tuple[np.ndarray | None, int]:
         qs = np.asarray(q_path, dtype=float)
-        if self.within_margin(qs[0]):
-            return qs[0]
+        top = len(self.levels_m) - 1
+        level = self._level(qs[0], top)
+        checks = 1
+        if level < 0:
+            return qs[0], checks
+        half = self.margin_m / 2.0
         for a, b in zip(qs[:-1], qs[1:], strict=True):
-            n = self._n_sub(b - a)
-            for k in range(1, n + 1):
-                q = a + (b - a) * (k / n)
-                if self.within_margin(q):
-                    return q
-        return None
+            length = self.motion_bound_m(b - a)  # robot-point motion bound of the whole piece
+            s = 0.0
+            while s < 1.0:
+                step = self.levels_m[level] / 2.0 + half
+                s = 1.0 if length <= 0.0 else min(1.0, s + step / length)
+                q = a + (b - a) * s
+                level = self._level(q, min(level + 1, top))
+                checks += 1
+                if level < 0:
+                    return q, checks
+        return None, checks
+
+    def _level(self, q: np.ndarray, start: int) -> int:
+        """The largest clearance level ``<= start`` that ``q`` passes, ``-1`` for none."""
+        pin, r = self._pin, self.robot
+        for level in range(start, -1, -1):
+            gd = self._gd_levels[level]
+            if not pin.computeCollisions(r.model, r.data, self._gm, gd, q, True):
+                return level
+        return -1
 
     def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
         """Names of every pair in contact at ``q``."""
@@ -284,9 +364,15 @@ class CollisionWorld:
 
 
 def _motion_radii(model: Any, gm: Any, moving: Sequence[int]) -> np.ndarray:
-    """(n_moving, nq) bounds on the distance of each moving geometry from each joint origin [m].
+    """(n_moving, nq) bounds on the distance of each moving geometry from each joint AXIS [m].
 
-    Zero for joints that do not carry the geometry; serial chain of 1-dof joints assumed.
+    A point turning about joint ``i`` by ``dq_i`` moves at most ``dist(point, axis_i) |dq_i|``,
+    so ``sum_i r_i |dq_i|`` bounds its motion along a straight joint move. ``r_i`` must hold in
+    every configuration of the joints between ``i`` and the geometry: the geometry's bounding
+    box is wrapped in a cylinder about its own joint's axis (turning that joint leaves it
+    invariant), then carried up the chain, each parent's cylinder about its axis containing the
+    child's (exact for parallel axes, as the UR3's shoulder, elbow and wrist 1). Zero for joints
+    that do not carry the geometry; serial chain of 1-dof revolute joints assumed.
     """
     radii = np.zeros((len(moving), model.nq))
     for row, g in enumerate(moving):
@@ -297,13 +383,66 @@ def _motion_radii(model: Any, gm: Any, moving: Sequence[int]) -> np.ndarray:
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
                             for z in (lo[2], hi[2])])  # fmt: skip
         placed = corners @ obj.placement.rotation.T + obj.placement.translation
-        reach = float(np.max(np.linalg.norm(placed, axis=1)))  # from its joint's origin
         joint = obj.parentJoint
+        axis = _joint_axis(model, joint)
+        along = placed @ axis
+        # the geometry, over all configurations of the joints below: within the cylinder
+        # (axis, h_lo..h_hi, radius rho) and the sphere (origin, radius reach) of this joint
+        h_lo, h_hi = float(along.min()), float(along.max())
+        rho = float(np.max(np.linalg.norm(placed - np.outer(along, axis), axis=1)))
+        reach = float(np.max(np.linalg.norm(placed, axis=1)))
         while joint > 0:
-            radii[row, model.joints[joint].idx_q] = reach
-            reach += float(np.linalg.norm(model.jointPlacements[joint].translation))
-            joint = model.parents[joint]
+            radii[row, model.joints[joint].idx_q] = rho
+            parent = model.parents[joint]
+            if parent == 0:
+                break
+            M = model.jointPlacements[joint]
+            a_child = M.rotation @ axis  # the child's cylinder axis, in the parent frame
+            t = np.asarray(M.translation, dtype=float)
+            axis = _joint_axis(model, parent)
+            c = float(np.clip(a_child @ axis, -1.0, 1.0))
+            s = float(np.sqrt(max(0.0, 1.0 - c * c)))
+            t_along = float(t @ axis)
+            rho_p = min(
+                _perp(t, axis) + reach,  # the child's sphere
+                max(_perp(t + h_lo * a_child, axis), _perp(t + h_hi * a_child, axis)) + rho,
+            )
+            h_lo_p = max(t_along - reach, t_along + min(h_lo * c, h_hi * c) - rho * s)
+            h_hi_p = min(t_along + reach, t_along + max(h_lo * c, h_hi * c) + rho * s)
+            reach = min(float(np.linalg.norm(t)) + reach,
+                        float(np.hypot(rho_p, max(abs(h_lo_p), abs(h_hi_p)))))  # fmt: skip
+            rho, h_lo, h_hi = min(rho_p, reach), h_lo_p, h_hi_p
+            joint = parent
     return radii
+
+
+def _local_corners(obj: Any) -> np.ndarray:
+    """(8, 3) corners of a geometry's bounding box in its own frame."""
+    obj.geometry.computeLocalAABB()
+    box = obj.geometry.aabb_local
+    lo, hi = np.asarray(box.min_), np.asarray(box.max_)
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                     for z in (lo[2], hi[2])])  # fmt: skip
+
+
+def _perp(v: np.ndarray, axis: np.ndarray) -> float:
+    """Distance of ``v`` from the line through the origin along the unit ``axis``."""
+    return float(np.linalg.norm(v - (v @ axis) * axis))
+
+
+def _joint_axis(model: Any, joint: int) -> np.ndarray:
+    """Unit rotation axis of a 1-dof revolute joint, in its own frame."""
+    name = model.joints[joint].shortname()
+    for suffix, axis in (("X", (1.0, 0.0, 0.0)), ("Y", (0.0, 1.0, 0.0)), ("Z", (0.0, 0.0, 1.0))):
+        if name in (f"JointModelR{suffix}", f"JointModelRUB{suffix}"):
+            return np.array(axis)
+    inner = model.joints[joint].extract()
+    if "Revolute" in name and hasattr(inner, "axis"):
+        a = np.asarray(inner.axis, dtype=float)
+        return a / np.linalg.norm(a)
+    raise RobotError(
+        f"the link-motion bound needs 1-dof revolute joints; joint {model.names[joint]!r} is {name}"
+    )
 
 
 def segment_samples(
