@@ -121,6 +121,29 @@ def test_simulated_plans_reach_the_goal_move_by_move(loaded_scenes, kinematic, n
     assert reached >= len(seeds) - 1
 
 
+@pytest.mark.parametrize("name", ["nist_board", "two_level"])
+def test_a_goal_given_as_cells_alone_is_reached(loaded_scenes, kinematic, name):
+    """No goal cable, only its configuration (``polyroute route SCENE CABLE "-1 ... -1"``): an
+    end that goes outside is put beside the wall by its goal neighbour's portal, not on a fixed
+    side of the board (which dragged the cable across it, 40 moves without reaching the goal)."""
+    loaded, sim = loaded_scenes[name], kinematic[name]
+    g = loaded.graph
+    seeds = range(8)
+    reached = 0
+    for seed in seeds:
+        current, goal = same_length_pair(loaded, sim, seed)
+        edit = plan_route(current, goal, graph=g)
+        plan = manipulation_plan(edit, g, current_points=current, goal_points=None, simulator=sim)
+        reached += plan.reached_goal
+        for step in plan.steps:
+            if step.place.vertex == -1 and len(step.predicted) > 1:
+                end = step.predicted[1] if step.pick_end == "head" else step.predicted[-2]
+                if g.has_edge(end, -1):  # beside the wall the end's neighbour touches
+                    wall = g.outside_point(g.portal(-1, end).centre_m)
+                    assert np.linalg.norm(step.place.position_m[:2] - wall[:2]) < 0.2
+    assert reached >= len(seeds) - 1, reached
+
+
 def _reduced(vertices):
     from polyroute.sequences import reduce_slack
 

@@ -203,7 +203,7 @@ class _Realiser:
         if not self.points:
             if j2 > j1:
                 middle = (j1 + j2 - 1) // 2
-                place = self._cell_place(g[middle])
+                place = self._cell_place(g[middle], g[middle - 1] if middle > 0 else None)
                 via = self._cell_path(list(range(j1, middle + 1)), entry=g[j1 - 1])[:-1]
             else:
                 p = portal_point(self.graph, g[j1 - 1], g[j2], height_m=self.height_m)
@@ -265,7 +265,9 @@ class _Realiser:
             elif not head and a > 0:
                 entry = g[a - 1]
             cells = self._cell_path(order, entry=entry) if order else []
-            place = cells[-1] if cells else self._cell_place(g[outer]).position_m
+            inner = outer + 1 if head else outer - 1
+            neighbour = g[inner] if 0 <= inner < len(g) else None
+            place = cells[-1] if cells else self._cell_place(g[outer], neighbour).position_m
             vertex = g[outer] if order else (g[b] if head else g[a - 1])
             placed = PlacePoint(np.asarray(place), None, vertex, "cell")
             return self._varied(placed, None, last), (*through, *cells[:-1])
@@ -353,9 +355,16 @@ class _Realiser:
         """Goal samples of ``indices`` about :data:`VIA_SPACING_M` apart (the first kept)."""
         return _thin(self.places.samples, self.goal_arc, indices)
 
-    def _cell_place(self, vertex: int) -> PlacePoint:
+    def _cell_place(self, vertex: int, neighbour: int | None = None) -> PlacePoint:
+        """A place in ``vertex``; outside, just beyond the side wall by ``neighbour``'s portal."""
         if vertex == OUTSIDE:
-            return PlacePoint(self.graph.outside_point(), None, OUTSIDE, "outside")
+            near = None
+            if neighbour is not None and neighbour != OUTSIDE:
+                if self.graph.has_edge(neighbour, OUTSIDE):
+                    near = portal_point(self.graph, neighbour, OUTSIDE, height_m=self.height_m)
+                else:
+                    near = self.graph.representative_point(neighbour, height_m=self.height_m)
+            return PlacePoint(self.graph.outside_point(near), None, OUTSIDE, "outside")
         point = self.graph.representative_point(vertex, height_m=self.height_m)
         return PlacePoint(point, None, vertex, "cell")
 
@@ -366,7 +375,7 @@ class _Realiser:
         for j in order:
             if previous is not None and self.graph.has_edge(previous, g[j]):
                 out.append(portal_point(self.graph, previous, g[j], height_m=self.height_m))
-            out.append(self._cell_place(g[j]).position_m)
+            out.append(self._cell_place(g[j], previous).position_m)
             previous = g[j]
         return out
 
