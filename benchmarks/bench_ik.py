@@ -121,6 +121,17 @@ def main() -> None:
         metavar="N",
         help="only the pipeline motions: bundled goals and N random pairs",
     )
+    parser.add_argument(
+        "--compare",
+        action="store_true",
+        help="with --motions: also plan the bundled goals with a uniform margin step",
+    )
+    parser.add_argument(
+        "--budget-s",
+        type=float,
+        default=None,
+        help="with --motions: start no random pair after this many seconds",
+    )
     args = parser.parse_args()
     print(f"platform : {platform.platform()}")
     print(f"cpu      : {cpu_model()}")
@@ -128,7 +139,7 @@ def main() -> None:
     print(f"numpy    : {np.__version__}")
     print(f"pinocchio: {version('pin')}  coal: {version('coal') if _has('coal') else '?'}")
     if args.motions is not None:
-        motion_table(args.motions)
+        motion_table(args.motions, compare=args.compare, budget_s=args.budget_s)
         return
     robot = UR3()
     T = robot.T_world_base
@@ -201,8 +212,8 @@ def main() -> None:
     )
 
 
-def pipeline_plans(n_random: int) -> tuple[object, object, list[tuple[str, object]]]:
-    """The nist_board scene, its decomposition and (name, ManipulationPlan) pairs."""
+def pipeline_plans(n_random: int):
+    """The nist_board scene, its decomposition and a lazy (name, ManipulationPlan) iterator."""
     from polyroute.cable_files import read_cable
     from polyroute.decomposition import decompose
     from polyroute.encoding import encode
@@ -220,24 +231,25 @@ def pipeline_plans(n_random: int) -> tuple[object, object, list[tuple[str, objec
     def sim():
         return make_simulator(scene, graph.fixture_pieces, engine="kinematic")
 
-    current = encode(read_cable(scene.folder / "cables" / "current.csv"), graph)
-    files = sorted((scene.folder / "goals").glob("*.csv")) + [scene.folder / "cables/goal.csv"]
-    out = []
-    for f in files:
-        goal = encode(read_cable(f), graph)
-        edit = plan_route(current, goal, graph=graph)
-        plan = manipulation_plan(edit, graph, current_points=current, goal_points=goal,
-                                 simulator=sim())  # fmt: skip
-        out.append((f.stem, plan))
-    rng = np.random.default_rng(16)
-    for k in range(n_random):
-        a = random_cable(graph, sim(), length_m=scene.cable_length_m, rng=rng)
-        b = random_cable(graph, sim(), length_m=scene.cable_length_m, rng=rng)
-        edit = plan_route(a.configuration, b.configuration, graph=graph)
-        plan = manipulation_plan(edit, graph, current_points=a.points_m, goal_points=b.points_m,
-                                 simulator=sim())  # fmt: skip
-        out.append((f"random_{k}", plan))
-    return scene, dec, out
+    def plans():
+        current = encode(read_cable(scene.folder / "cables" / "current.csv"), graph)
+        files = sorted((scene.folder / "goals").glob("*.csv"))
+        for f in [*files, scene.folder / "cables/goal.csv"]:
+            goal = encode(read_cable(f), graph)
+            edit = plan_route(current, goal, graph=graph)
+            plan = manipulation_plan(edit, graph, current_points=current, goal_points=goal,
+                                     simulator=sim())  # fmt: skip
+            yield f.stem, plan
+        rng = np.random.default_rng(16)
+        for k in range(n_random):
+            a = random_cable(graph, sim(), length_m=scene.cable_length_m, rng=rng)
+            b = random_cable(graph, sim(), length_m=scene.cable_length_m, rng=rng)
+            edit = plan_route(a.configuration, b.configuration, graph=graph)
+            plan = manipulation_plan(edit, graph, current_points=a.points_m,
+                                     goal_points=b.points_m, simulator=sim())  # fmt: skip
+            yield f"random_{k}", plan
+
+    return scene, dec, plans()
 
 
 def motion_metrics(robot_plan, world) -> dict[str, float]:
@@ -265,43 +277,83 @@ def motion_metrics(robot_plan, world) -> dict[str, float]:
             "contacts": contacts}  # fmt: skip
 
 
-def motion_table(n_random: int) -> None:
-    """Print one row per pipeline plan and the totals."""
-    from polyroute.robot import MotionPlanningError
+def motion_table(n_random: int, *, compare: bool = False, budget_s: float | None = None) -> None:
+    """Print one row per pipeline plan and the totals.
 
+    ``compare``: the bundled goals are also planned with a uniform margin step (clearance levels
+    ``(1.0,)``, the check before the levels), in the same run. ``budget_s``: no random pair is
+    started after that many seconds (the count run is printed).
+    """
+    from polyroute.robot import MotionOptions, MotionPlanningError
+
+    t_start = time.perf_counter()
     scene, dec, plans = pipeline_plans(n_random)
     robot = UR3(T_world_base=scene.T_world_base)
     world = CollisionWorld(robot, board=BoardSpec.from_scene(scene),
                            fixture_pieces=dec.fixture_pieces)  # fmt: skip
     print(f"robot    : UR3, base {scene.T_world_base[:3, 3].round(3).tolist()} m (scene [robot])")
     print()
-    print("| plan | steps | planned | s/step | dev mm | hold step rad | tilt deg | flips | wraps "
-          "| contacts | min clr mm |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    extra = " uniform s/step |" if compare else ""
+    print(f"| plan | steps | planned | s/step |{extra} shifted grasps | dev mm | hold step rad "
+          "| tilt deg | flips | wraps | contacts | min clr mm |")  # fmt: skip
+    print("|---|---|---|---|" + ("---|" if compare else "") + "---|---|---|---|---|---|---|---|")
     totals = {"plans": 0, "ok": 0, "flips": 0, "wraps": 0, "contacts": 0, "dev": 0.0}
+    per_step: list[float] = []
+    per_step_uniform: list[float] = []
+    uniform = MotionOptions(clearance_levels=(1.0,))
     for name, plan in plans:
+        if (
+            budget_s is not None
+            and name.startswith("random")
+            and (time.perf_counter() - t_start > budget_s)
+        ):
+            print(f"(time budget {budget_s:.0f} s reached: random pairs after {name} not run)")
+            break
+        n = max(len(plan.steps), 1)
+        base = ""
+        if compare and not name.startswith("random"):
+            t0 = time.perf_counter()
+            try:
+                plan_motions(robot, plan, scene, fixture_pieces=dec.fixture_pieces,
+                             options=uniform)  # fmt: skip
+                per_step_uniform.append((time.perf_counter() - t0) / n)
+                base = f" {per_step_uniform[-1]:.2f} |"
+            except MotionPlanningError as exc:
+                base = f" failed {exc.step}/{exc.waypoint} |"
+        elif compare:
+            base = " |"
         t0 = time.perf_counter()
         totals["plans"] += 1
         try:
             rp = plan_motions(robot, plan, scene, fixture_pieces=dec.fixture_pieces)
         except MotionPlanningError as exc:
-            dt = (time.perf_counter() - t0) / max(len(plan.steps), 1)
+            dt = (time.perf_counter() - t0) / n
             print(f"| {name} | {len(plan.steps)} | failed at {exc.step}/{exc.waypoint} | "
-                  f"{dt:.1f} | | | | | | | |")  # fmt: skip
+                  f"{dt:.2f} |{base} | | | | | | | |", flush=True)  # fmt: skip
+            print(f"  {exc}", flush=True)
             continue
-        dt = (time.perf_counter() - t0) / max(len(plan.steps), 1)
+        dt = (time.perf_counter() - t0) / n
+        per_step.append(dt)
         m = motion_metrics(rp, world)
         totals["ok"] += 1
         for key in ("flips", "wraps", "contacts"):
             totals[key] += m[key]
         totals["dev"] = max(totals["dev"], m["dev"])
-        print(f"| {name} | {len(plan.steps)} | yes | {dt:.1f} | {m['dev'] * 1e3:.3f} | "
-              f"{m['step']:.3f} | {np.degrees(m['tilt']):.2f} | {m['flips']} | {m['wraps']} | "
-              f"{m['contacts']} | {rp.min_clearance_m * 1e3:.2f} |")  # fmt: skip
+        shifts = [s.grasp_shift_m for s in rp.steps if s.grasp_shift_m != 0.0]
+        shifted = ", ".join(f"{s * 1e3:+.1f} mm" for s in shifts) or "0"
+        print(f"| {name} | {len(plan.steps)} | yes | {dt:.2f} |{base} {shifted} | "
+              f"{m['dev'] * 1e3:.3f} | {m['step']:.3f} | {np.degrees(m['tilt']):.2f} | "
+              f"{m['flips']} | {m['wraps']} | {m['contacts']} | {rp.min_clearance_m * 1e3:.2f} |",
+              flush=True)  # fmt: skip
     print()
     print(f"planned {totals['ok']}/{totals['plans']} plans; on those: {totals['flips']} flips, "
           f"{totals['wraps']} wraps, max line deviation {totals['dev'] * 1e3:.3f} mm, "
-          f"{totals['contacts']} dense-check contacts")  # fmt: skip
+          f"{totals['contacts']} dense-check contacts; median {np.median(per_step):.2f} s/step "
+          f"(planned plans)")  # fmt: skip
+    if per_step_uniform:
+        print(f"bundled goals, uniform margin step: median {np.median(per_step_uniform):.2f} "
+              f"s/step over {len(per_step_uniform)} planned plans")  # fmt: skip
+    print(f"total {time.perf_counter() - t_start:.0f} s")
 
 
 def _endpoints(steps: list[Step], planned) -> tuple[Point, Point]:

@@ -11,7 +11,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -35,6 +35,7 @@ class CablePoint:
         tangent: (3,) unit tangent of the cable there.
         sample: index into :attr:`Configuration.samples_m`.
         vertex: cell the point lies in.
+        cable: the configuration the point is on (for :meth:`nearby`), or ``None``.
     """
 
     position_m: np.ndarray
@@ -42,6 +43,32 @@ class CablePoint:
     tangent: np.ndarray
     sample: int
     vertex: int
+    cable: Configuration | None = field(default=None, repr=False)
+
+    def nearby(self, reach_m: float) -> tuple[tuple[np.ndarray, np.ndarray, float], ...]:
+        """Other grasp points on the same element: ``(position_m, tangent, shift_m)``.
+
+        The cable's samples within ``reach_m`` of arc length that stay in :attr:`vertex`
+        without leaving it (between the same neighbours), nearest first; ``shift_m`` is the
+        signed arc length from this point [m]. Empty without :attr:`cable`.
+        """
+        config = self.cable
+        if config is None:
+            return ()
+        arc, cells = config.arc_length_m, config.sample_vertices
+        near = []
+        for direction in (-1, 1):
+            k = self.sample + direction
+            while 0 <= k < len(arc) and cells[k] == self.vertex:
+                if abs(arc[k] - self.arc_length_m) > reach_m:
+                    break
+                near.append(k)
+                k += direction
+        near.sort(key=lambda k: (abs(arc[k] - self.arc_length_m), k))
+        return tuple(
+            (config.samples_m[k], config.tangent_at(k), float(arc[k] - self.arc_length_m))
+            for k in near
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,6 +153,7 @@ def cable_point(config: Configuration, sample: int) -> CablePoint:
         config.tangent_at(sample),
         sample,
         int(config.sample_vertices[sample]),
+        config,
     )
 
 

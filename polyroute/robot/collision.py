@@ -93,6 +93,9 @@ class CollisionWorld:
         board: the board box, or ``None`` for none.
         fixture_pieces: convex fixture pieces in the world frame, bare or as
             ``(fixture_name, cell)`` pairs (the form of ``Decomposition.fixture_pieces``).
+        margin_m: clearance every path check asks for [m].
+        levels: clearance levels of :meth:`first_contact_on_path` in multiples of
+            ``margin_m``, increasing from 1 (``(1.0,)``: a uniform ``margin_m`` step).
     """
 
     def __init__(
@@ -102,9 +105,13 @@ class CollisionWorld:
         board: BoardSpec | None = None,
         fixture_pieces: Iterable[FixturePiece] = (),
         margin_m: float = 0.001,
+        levels: Sequence[float] = CLEARANCE_LEVELS,
     ) -> None:
         if not margin_m > 0:
             raise RobotError(f"margin_m must be positive, got {margin_m}")
+        levels = tuple(float(f) for f in levels)
+        if not levels or levels[0] != 1.0 or list(levels) != sorted(set(levels)):
+            raise RobotError(f"levels must start at 1.0 and increase, got {tuple(levels)}")
         self._pin = pin = import_pinocchio()
         self.margin_m = float(margin_m)
         import coal
@@ -150,7 +157,7 @@ class CollisionWorld:
             self._gd_world.deactivateCollisionPair(k)
         # contact = closer than the level; level 0 is margin_m, the others let
         # first_contact_on_path take longer steps where the clearance is larger
-        self.levels_m = tuple(self.margin_m * f for f in CLEARANCE_LEVELS)
+        self.levels_m = tuple(self.margin_m * float(f) for f in levels)
         self._gd_levels = []
         for level in self.levels_m:
             gd = pin.GeometryData(gm)
@@ -339,16 +346,24 @@ class CollisionWorld:
                 return level
         return -1
 
-    def colliding_pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
-        """Names of every pair in contact at ``q``."""
+    def colliding_pairs(
+        self, q: np.ndarray, *, within_margin: bool = False
+    ) -> list[tuple[str, str]]:
+        """Names of the pairs in contact at ``q`` (or closer than ``margin_m``), self first."""
         pin = self._pin
         r = self.robot
-        pin.computeCollisions(r.model, r.data, self._gm, self._gd, r.check_q(q), False)
+        gd = self._gd_margin if within_margin else self._gd
+        pin.computeCollisions(r.model, r.data, self._gm, gd, r.check_q(q), False)
         return [
             (self._names[a], self._names[b])
-            for (a, b), res in zip(self._pairs, self._gd.collisionResults, strict=True)
+            for (a, b), res in zip(self._pairs, gd.collisionResults, strict=True)
             if res.isCollision()
         ]
+
+    def is_self_pair(self, names: tuple[str, str]) -> bool:
+        """Whether a pair of geometry names is a self-collision pair (both on the robot)."""
+        k = self._pairs.index((self._names.index(names[0]), self._names.index(names[1])))
+        return k < self._n_self
 
     def first_collision_on_segment(
         self, q_from: np.ndarray, q_to: np.ndarray, *, max_step_rad: float

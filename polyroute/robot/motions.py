@@ -21,7 +21,13 @@ import numpy as np
 from polyroute.progress import ProgressCallback, no_progress
 from polyroute.robot.collision import BoardSpec, CollisionWorld, FixturePiece
 from polyroute.robot.errors import MotionPlanningError
-from polyroute.robot.grasps import ManipulationPlanLike, grasp_point, grasp_yaw_candidates
+from polyroute.robot.grasps import (
+    PICK_WAYPOINTS,
+    YAW_OFFSETS_RAD,
+    ManipulationPlanLike,
+    grasp_point,
+    grasp_yaw_candidates,
+)
 from polyroute.robot.model import RobotModel
 from polyroute.robot.planner import StepPlanner
 from polyroute.robot.records import MotionOptions, RobotPlan, Segment, StepMotion, Waypoint
@@ -73,7 +79,8 @@ def plan_motions(
         robot = robot.with_base(np.asarray(base, dtype=float))
     board = BoardSpec.from_scene(scene)
     pieces = tuple(fixture_pieces)
-    world = CollisionWorld(robot, board=board, fixture_pieces=pieces, margin_m=options.margin_m)
+    world = CollisionWorld(robot, board=board, fixture_pieces=pieces, margin_m=options.margin_m,
+                           levels=options.clearance_levels)  # fmt: skip
     tops = [board.top_z_m] + [float(_cell(p).vertices_m[:, 2].max()) for p in pieces]
     safe_z = max(tops) + options.clearance_m
     planner = StepPlanner(robot, world, options, safe_z)
@@ -100,9 +107,8 @@ def plan_motions(
     for index, step in enumerate(steps):
         progress(f"robot: step {index + 1}/{len(steps)}", index / max(len(steps), 1))
         name = str(getattr(step, "name", f"step {index}"))
-        picks, places = _grasp_poses(name, step, board.top_z_m, radius_m, safe_z, options)
-        waypoints = planner.plan_step(name, picks, places, q_prev)
-        motions.append(StepMotion(name, waypoints))
+        waypoints, shift_m = _plan_step(planner, name, step, q_prev, board.top_z_m, radius_m)
+        motions.append(StepMotion(name, waypoints, shift_m))
         q_prev = waypoints[-1].q
     progress(f"robot: {len(steps)} steps", 1.0)
     clearances = [m.min_clearance_m for m in motions]
@@ -117,22 +123,80 @@ def plan_motions(
     )
 
 
-def _grasp_poses(
+def _plan_step(
+    planner: StepPlanner,
     name: str,
     step: Any,
+    q_prev: np.ndarray,
+    board_top_z_m: float,
+    radius_m: float,
+) -> tuple[tuple[Waypoint, ...], float]:
+    """Plan one step at its pick point, else at grasp points shifted along the cable.
+
+    The shifted points are the cable's samples within ``grasp_shift_m`` of the pick on the same
+    element (``step.pick.nearby``), nearest first, at most ``max_grasp_shifts``; the place point
+    moves by the same arc length along the place tangent. Shifts are tried only while the step
+    fails at the pick (``pre_grasp``, ``grasp``, ``lift``). Returns the waypoints and the shift.
+
+    Raises:
+        MotionPlanningError: every grasp point failed; the first failure, and what was tried.
+    """
+    options = planner.options
+    pick_t = np.asarray(step.pick.tangent, dtype=float)
+    place_t = step.place.tangent
+    place_t = pick_t if place_t is None else np.asarray(place_t, dtype=float)
+    place_u = place_t / max(float(np.linalg.norm(place_t)), 1e-12)
+    nearby = getattr(step.pick, "nearby", None)
+    shifted = nearby(options.grasp_shift_m)[: options.max_grasp_shifts] if nearby else ()
+    candidates = [(np.asarray(step.pick.position_m, dtype=float), pick_t, 0.0), *shifted]
+    first = last = None
+    tried: list[float] = []
+    for p_pick, t_pick, shift_m in candidates:
+        p_place = np.asarray(step.place.position_m, dtype=float) + shift_m * place_u
+        try:
+            picks, places = _grasp_poses(
+                name, (p_pick, t_pick), (p_place, place_t), board_top_z_m, radius_m,
+                planner.safe_z_m, options,
+            )  # fmt: skip
+            return planner.plan_step(name, picks, places, q_prev), shift_m
+        except MotionPlanningError as exc:
+            first, last = first or exc, exc
+            tried.append(abs(shift_m))
+            if exc.waypoint not in PICK_WAYPOINTS:
+                break  # the grasp itself was reached: moving it does not help the place
+    assert first is not None and last is not None
+    shifts = [s for s in tried if s > 0.0]
+    if not shifts:
+        raise first
+    if last.waypoint in PICK_WAYPOINTS:
+        outcome = "the grasp failed at every one"
+    else:
+        outcome = f"at {shifts[-1] * 1e3:.1f} mm it was reached, then {last.waypoint}: "
+        outcome += last.reason
+    raise MotionPlanningError(
+        name, first.waypoint,
+        f"{first.reason}; also tried {len(shifts)} grasp point(s) shifted along the cable on "
+        f"the same element, {min(shifts) * 1e3:.1f} to {max(shifts) * 1e3:.1f} mm from the pick "
+        f"(place shifted alike), each with yaw offsets "
+        f"{', '.join(f'{np.degrees(y):+.0f}' for y in YAW_OFFSETS_RAD)} deg: {outcome}",
+        first.best,
+    )  # fmt: skip
+
+
+def _grasp_poses(
+    name: str,
+    pick: tuple[np.ndarray, np.ndarray],
+    place: tuple[np.ndarray, np.ndarray],
     board_top_z_m: float,
     radius_m: float,
     safe_z_m: float,
     options: MotionOptions,
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Candidate TCP poses of the grasp and the release (yaw pairs; lifted releases last)."""
-    pick_t = np.asarray(step.pick.tangent, dtype=float)
-    place_t = step.place.tangent
-    place_t = pick_t if place_t is None else np.asarray(place_t, dtype=float)
     out: list[list[np.ndarray]] = []
-    for label, point, tangent, lifts in (
-        ("pick", step.pick.position_m, pick_t, (0.0,)),
-        ("place", step.place.position_m, place_t, options.release_lifts_m),
+    for label, (point, tangent), lifts in (
+        ("pick", pick, (0.0,)),
+        ("place", place, options.release_lifts_m),
     ):
         waypoint = "grasp" if label == "pick" else "lower"
         p = grasp_point(point, board_top_z_m=board_top_z_m, cable_radius_m=radius_m,

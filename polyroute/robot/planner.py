@@ -306,10 +306,19 @@ class StepPlanner:
         )
 
     def _contact_reason(self, what: str, q: np.ndarray) -> str:
-        report = self.world.clearance(q)
-        margin = self.world.margin_m * 1e3
+        """Why ``q`` (a configuration the path check refused) is refused, naming the pair."""
+        world = self.world
+        report = world.clearance(q)
+        margin = world.margin_m * 1e3
+        close = world.colliding_pairs(q, within_margin=True)
+        self_close = [pair for pair in close if world.is_self_pair(pair)]
         if report.self_collision:
-            return f"{what} brings the arm within {margin:.1f} mm of itself"
+            return f"{what} makes the arm touch itself ({' and '.join(self_close[0])})"
+        if self_close and (report.min_clearance_m > world.margin_m or not close[len(self_close) :]):
+            return (
+                f"{what} brings {' and '.join(self_close[0])} (the arm and itself) within the "
+                f"{margin:.1f} mm safety margin"
+            )
         where = f"{report.closest[0]} and {report.closest[1]}"
         if report.min_clearance_m <= 0.0:
             return f"{what} collides ({where} touch)"

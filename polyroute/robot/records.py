@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 
 from polyroute.errors import RobotError
+from polyroute.robot.collision import CLEARANCE_LEVELS
 from polyroute.robot.grasps import GripperState
 from polyroute.robot.ik import IKOptions
 from polyroute.robot.paths import LineOptions
@@ -40,6 +41,11 @@ class MotionOptions:
         ik: IK settings of the grasp poses and of a joint-move transfer.
         release_lifts_m: heights above the place point tried, in order, when the gripper
             cannot reach the place point itself without touching a fixture [m].
+        grasp_shift_m: when a step fails at its pick point, grasp points up to this arc length
+            along the cable (same element) are tried, nearest first [m].
+        max_grasp_shifts: at most this many shifted grasp points per step.
+        clearance_levels: clearance levels of the path check in multiples of ``margin_m``
+            (see :meth:`~polyroute.robot.collision.CollisionWorld.first_contact_on_path`).
     """
 
     clearance_m: float = 0.05
@@ -55,13 +61,23 @@ class MotionOptions:
     line: LineOptions = field(default_factory=LineOptions)
     ik: IKOptions = field(default_factory=lambda: IKOptions(max_restarts=30))
     release_lifts_m: tuple[float, ...] = (0.0, 0.01, 0.02, 0.03, 0.04)
+    grasp_shift_m: float = 0.03
+    max_grasp_shifts: int = 12
+    clearance_levels: tuple[float, ...] = CLEARANCE_LEVELS
 
     def __post_init__(self) -> None:
         positive = (self.clearance_m, self.margin_m, self.max_tool_tilt_rad)
-        if min(positive) <= 0 or self.grasp_board_clearance_m < 0 or self.branch_attempts < 2:
+        if (
+            min(positive) <= 0
+            or self.grasp_board_clearance_m < 0
+            or self.branch_attempts < 2
+            or not self.grasp_shift_m >= 0
+            or self.max_grasp_shifts < 0
+        ):
             raise RobotError(
                 "clearance_m, margin_m and max_tool_tilt_rad must be positive, "
-                f"grasp_board_clearance_m non-negative and branch_attempts >= 2, got {self}"
+                "grasp_board_clearance_m, grasp_shift_m and max_grasp_shifts non-negative and "
+                f"branch_attempts >= 2, got {self}"
             )
 
 
@@ -123,10 +139,18 @@ class Waypoint:
 
 @dataclass(frozen=True)
 class StepMotion:
-    """The waypoints of one manipulation step."""
+    """The waypoints of one manipulation step.
+
+    Attributes:
+        step_name: the manipulation step's name.
+        waypoints: its waypoints, in order.
+        grasp_shift_m: signed arc length along the cable from the planned pick to the point
+            grasped (``0`` at the pick itself; the place moved alike) [m].
+    """
 
     step_name: str
     waypoints: tuple[Waypoint, ...]
+    grasp_shift_m: float = 0.0
 
     @property
     def min_clearance_m(self) -> float:
