@@ -26,8 +26,9 @@ from polyroute.robot.model import RobotModel
 FixturePiece = ConvexCell | tuple[str, ConvexCell]
 
 #: Clearance levels of the path check, in multiples of ``margin_m``: a configuration clear by
-#: ``k * margin_m`` lets the next check be about ``k / 2`` times further away.
-CLEARANCE_LEVELS = (1.0, 4.0, 16.0, 64.0)
+#: ``k * margin_m`` lets the next check be about ``k / 2`` times further away. No 64: a 32 mm
+#: security margin on the mesh-mesh self pairs costs up to 75 ms per query (folded arm).
+CLEARANCE_LEVELS = (1.0, 4.0, 16.0)
 
 
 @dataclass(frozen=True)
