@@ -7,8 +7,10 @@ by ``polyroute.sim.scenarios.random_cable``, seed 16) through ``plan_motions``, 
 steps planned, max TCP deviation on line segments, max knot joint step while holding, flips
 (elbow or wrist-2 sign change between knots while holding, or a knot step > 0.5 rad), wraps
 (a knot step > pi), max tool tilt while holding, and contacts under an independent dense check
-(every knot gap re-sampled at 0.005 rad with the exact, margin-free collision test).
-Timings are informative only; no test asserts them.
+(every knot gap re-sampled at 0.005 rad with the exact, margin-free collision test), and the
+grasp shifts used. ``--compare`` also plans the bundled goals with a uniform margin step (the path
+check before the clearance levels) in the same run; ``--budget-s S`` starts no random pair after S
+seconds (the table shows how many ran). Timings are informative only; no test asserts them.
 """
 
 from __future__ import annotations
