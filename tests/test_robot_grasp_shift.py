@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
 pytest.importorskip("pinocchio")
+
+from robot_stubs import Plan, Scene, Step  # noqa: E402
+from robot_stubs import Point as Place  # noqa: E402
 
 from polyroute.decomposition.base import ConvexCell  # noqa: E402
 from polyroute.moves.points import CablePoint  # noqa: E402
@@ -28,31 +31,6 @@ class Cable:
 
     def tangent_at(self, sample: int) -> np.ndarray:
         return np.array([1.0, 0.0, 0.0])
-
-
-@dataclass(frozen=True)
-class Place:
-    position_m: np.ndarray
-    tangent: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class Step:
-    name: str
-    pick: CablePoint
-    place: Place
-
-
-@dataclass(frozen=True)
-class Plan:
-    steps: tuple[Step, ...]
-
-
-@dataclass(frozen=True)
-class Scene:
-    board_size_m: tuple[float, float] = (0.38, 0.38)
-    board_thickness_m: float = 0.01
-    T_world_board: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
 def deck() -> ConvexCell:

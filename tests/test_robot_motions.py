@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 import pytest
 
 pytest.importorskip("pinocchio")
+
+from robot_stubs import Plan, Point, Scene, Step  # noqa: E402
 
 from polyroute.decomposition.base import ConvexCell  # noqa: E402
 from polyroute.robot import (  # noqa: E402
@@ -24,32 +24,6 @@ from polyroute.robot import (  # noqa: E402
     solve_ik,
 )
 from polyroute.robot.collision import segment_samples  # noqa: E402
-
-
-@dataclass(frozen=True)
-class Point:
-    position_m: np.ndarray
-    tangent: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class Step:
-    name: str
-    pick: Point
-    place: Point
-
-
-@dataclass(frozen=True)
-class Plan:
-    steps: tuple[Step, ...]
-
-
-@dataclass(frozen=True)
-class Scene:
-    board_size_m: tuple[float, float] = (0.38, 0.38)
-    board_thickness_m: float = 0.01
-    T_world_board: np.ndarray = field(default_factory=lambda: np.eye(4))
-    T_world_base: np.ndarray | None = None
 
 
 def box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> ConvexCell:
