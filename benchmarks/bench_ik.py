@@ -36,7 +36,7 @@ from polyroute.robot import (
     plan_motions,
     solve_ik,
 )
-from polyroute.robot.collision import segment_samples
+from polyroute.robot.link_motion import segment_samples
 
 
 def cpu_model() -> str:

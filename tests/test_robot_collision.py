@@ -9,7 +9,7 @@ pytest.importorskip("pinocchio")
 
 from polyroute.decomposition.base import ConvexCell  # noqa: E402
 from polyroute.robot import UR3, BoardSpec, CollisionWorld, RobotModel, solve_ik  # noqa: E402
-from polyroute.robot.collision import _joint_axis, segment_samples  # noqa: E402
+from polyroute.robot.link_motion import joint_axis, segment_samples  # noqa: E402
 
 
 def box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> ConvexCell:
@@ -52,7 +52,7 @@ def test_motion_radii_bound_axis_distances(robot: RobotModel, world: CollisionWo
             pts = world._local_corners[g] @ M.rotation.T + M.translation
             joint = gm.geometryObjects[g].parentJoint
             while joint > 0:
-                a = data.oMi[joint].rotation @ _joint_axis(model, joint)
+                a = data.oMi[joint].rotation @ joint_axis(model, joint)
                 v = pts - data.oMi[joint].translation
                 d = float(np.max(np.linalg.norm(v - np.outer(v @ a, a), axis=1)))
                 i = model.joints[joint].idx_q

@@ -23,7 +23,7 @@ from polyroute.robot import (  # noqa: E402
     plan_motions,
     solve_ik,
 )
-from polyroute.robot.collision import segment_samples  # noqa: E402
+from polyroute.robot.link_motion import segment_samples  # noqa: E402
 
 
 def box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> ConvexCell:

@@ -21,6 +21,7 @@ import numpy as np
 from polyroute.backends import import_pinocchio
 from polyroute.decomposition.base import ConvexCell
 from polyroute.errors import RobotError
+from polyroute.robot.link_motion import local_corners, motion_radii, segment_samples
 from polyroute.robot.model import RobotModel
 
 FixturePiece = ConvexCell | tuple[str, ConvexCell]
@@ -168,10 +169,10 @@ class CollisionWorld:
         self._gd_margin = self._gd_levels[0]
         self._clearances: dict[bytes, ClearanceReport] = {}
         self._n_self = n_self
-        self._radii = _motion_radii(robot.model, gm, moving)
+        self._radii = motion_radii(robot.model, gm, moving)
         self._names = [g.name for g in gm.geometryObjects]
         self._pairs = [(p.first, p.second) for p in gm.collisionPairs]
-        self._local_corners = {g: _local_corners(gm.geometryObjects[g]) for g in moving + env}
+        self._local_corners = {g: local_corners(gm.geometryObjects[g]) for g in moving + env}
         world = self._pairs[n_self:]
         self._box_geoms = moving
         self._world_first = [a for a, _ in world]
@@ -377,99 +378,6 @@ class CollisionWorld:
             if self.in_collision(q):
                 return q
         return None
-
-
-def _motion_radii(model: Any, gm: Any, moving: Sequence[int]) -> np.ndarray:
-    """(n_moving, nq) bounds on the distance of each moving geometry from each joint AXIS [m].
-
-    A point turning about joint ``i`` by ``dq_i`` moves at most ``dist(point, axis_i) |dq_i|``,
-    so ``sum_i r_i |dq_i|`` bounds its motion along a straight joint move. ``r_i`` must hold in
-    every configuration of the joints between ``i`` and the geometry: the geometry's bounding
-    box is wrapped in a cylinder about its own joint's axis (turning that joint leaves it
-    invariant), then carried up the chain, each parent's cylinder about its axis containing the
-    child's (exact for parallel axes, as the UR3's shoulder, elbow and wrist 1). Zero for joints
-    that do not carry the geometry; serial chain of 1-dof revolute joints assumed.
-    """
-    radii = np.zeros((len(moving), model.nq))
-    for row, g in enumerate(moving):
-        obj = gm.geometryObjects[g]
-        obj.geometry.computeLocalAABB()
-        box = obj.geometry.aabb_local
-        lo, hi = np.asarray(box.min_), np.asarray(box.max_)
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                            for z in (lo[2], hi[2])])  # fmt: skip
-        placed = corners @ obj.placement.rotation.T + obj.placement.translation
-        joint = obj.parentJoint
-        axis = _joint_axis(model, joint)
-        along = placed @ axis
-        # the geometry, over all configurations of the joints below: within the cylinder
-        # (axis, h_lo..h_hi, radius rho) and the sphere (origin, radius reach) of this joint
-        h_lo, h_hi = float(along.min()), float(along.max())
-        rho = float(np.max(np.linalg.norm(placed - np.outer(along, axis), axis=1)))
-        reach = float(np.max(np.linalg.norm(placed, axis=1)))
-        while joint > 0:
-            radii[row, model.joints[joint].idx_q] = rho
-            parent = model.parents[joint]
-            if parent == 0:
-                break
-            M = model.jointPlacements[joint]
-            a_child = M.rotation @ axis  # the child's cylinder axis, in the parent frame
-            t = np.asarray(M.translation, dtype=float)
-            axis = _joint_axis(model, parent)
-            c = float(np.clip(a_child @ axis, -1.0, 1.0))
-            s = float(np.sqrt(max(0.0, 1.0 - c * c)))
-            t_along = float(t @ axis)
-            rho_p = min(
-                _perp(t, axis) + reach,  # the child's sphere
-                max(_perp(t + h_lo * a_child, axis), _perp(t + h_hi * a_child, axis)) + rho,
-            )
-            h_lo_p = max(t_along - reach, t_along + min(h_lo * c, h_hi * c) - rho * s)
-            h_hi_p = min(t_along + reach, t_along + max(h_lo * c, h_hi * c) + rho * s)
-            reach = min(float(np.linalg.norm(t)) + reach,
-                        float(np.hypot(rho_p, max(abs(h_lo_p), abs(h_hi_p)))))  # fmt: skip
-            rho, h_lo, h_hi = min(rho_p, reach), h_lo_p, h_hi_p
-            joint = parent
-    return radii
-
-
-def _local_corners(obj: Any) -> np.ndarray:
-    """(8, 3) corners of a geometry's bounding box in its own frame."""
-    obj.geometry.computeLocalAABB()
-    box = obj.geometry.aabb_local
-    lo, hi = np.asarray(box.min_), np.asarray(box.max_)
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                     for z in (lo[2], hi[2])])  # fmt: skip
-
-
-def _perp(v: np.ndarray, axis: np.ndarray) -> float:
-    """Distance of ``v`` from the line through the origin along the unit ``axis``."""
-    return float(np.linalg.norm(v - (v @ axis) * axis))
-
-
-def _joint_axis(model: Any, joint: int) -> np.ndarray:
-    """Unit rotation axis of a 1-dof revolute joint, in its own frame."""
-    name = model.joints[joint].shortname()
-    for suffix, axis in (("X", (1.0, 0.0, 0.0)), ("Y", (0.0, 1.0, 0.0)), ("Z", (0.0, 0.0, 1.0))):
-        if name in (f"JointModelR{suffix}", f"JointModelRUB{suffix}"):
-            return np.array(axis)
-    inner = model.joints[joint].extract()
-    if "Revolute" in name and hasattr(inner, "axis"):
-        a = np.asarray(inner.axis, dtype=float)
-        return a / np.linalg.norm(a)
-    raise RobotError(
-        f"the link-motion bound needs 1-dof revolute joints; joint {model.names[joint]!r} is {name}"
-    )
-
-
-def segment_samples(
-    q_from: np.ndarray, q_to: np.ndarray, *, max_step_rad: float
-) -> Sequence[np.ndarray]:
-    """Configurations along ``q_from -> q_to``, no joint moving more than ``max_step_rad``."""
-    if max_step_rad <= 0:
-        raise RobotError(f"max_step_rad must be positive, got {max_step_rad}")
-    a, b = np.asarray(q_from, dtype=float), np.asarray(q_to, dtype=float)
-    n = max(1, int(np.ceil(float(np.max(np.abs(b - a))) / max_step_rad)))
-    return [a + (b - a) * (k / n) for k in range(n + 1)]
 
 
 def _convex(coal: Any, vertices_m: np.ndarray, faces: np.ndarray) -> Any:
