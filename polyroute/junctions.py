@@ -43,12 +43,8 @@ def junction_table(graph: SpatialGraph, *, tol: Tolerances = TOL) -> JunctionTab
     free_point = clearance_m > FREE_MARGIN_M
     # across a thin gap (a portal of tol.gap_m) cells meet within gap_m of a point; that point
     # must then keep gap_m from every fixture, so no fixture fits between it and the cells
-    members = _members(graph.cells, points, tol.plane_m)
-    roomy = np.flatnonzero(clearance_m > tol.gap_m + FREE_MARGIN_M)
-    for k, cells in zip(
-        roomy.tolist(), _members(graph.cells, points[roomy], tol.gap_m), strict=True
-    ):
-        members[k] = cells
+    roomy = clearance_m > tol.gap_m + FREE_MARGIN_M
+    members = _members(graph.cells, points, np.where(roomy, tol.gap_m, tol.plane_m))
     overlapping = _cells_overlapping_fixtures(graph, members, OVERLAP_DEPTH_M)
     found: dict[tuple[int, ...], np.ndarray] = {}
     groups: dict[tuple[int, ...], list[int]] = {}
@@ -76,13 +72,16 @@ def _candidate_points(cells: Sequence[ConvexCell], merge_m: float) -> np.ndarray
     return points[np.sort(first)]
 
 
-def _members(cells: Sequence[ConvexCell], points: np.ndarray, plane_m: float) -> list[list[int]]:
-    """For each point, the cells whose closure holds it (within ``plane_m``)."""
+def _members(
+    cells: Sequence[ConvexCell], points: np.ndarray, reach_m: np.ndarray
+) -> list[list[int]]:
+    """For each point, the cells whose closure holds it (within the point's ``reach_m``)."""
     members: list[list[int]] = [[] for _ in range(len(points))]
+    reach = reach_m[:, None]
     for index, cell in enumerate(cells):
         lo, hi = cell.bounds_m
-        near = np.flatnonzero(((points >= lo - plane_m) & (points <= hi + plane_m)).all(axis=1))
-        inside = near[cell.signed_distance_bound(points[near]) <= plane_m]
+        near = np.flatnonzero(((points >= lo - reach) & (points <= hi + reach)).all(axis=1))
+        inside = near[cell.signed_distance_bound(points[near]) <= reach_m[near]]
         for k in inside.tolist():
             members[k].append(index)
     return members
