@@ -52,10 +52,7 @@ def merge_thin_faces(
     sliver with no qualifying neighbour reachable this way is cut away.
     """
     result = list(intervals)
-    thin = [
-        bool(result[k]) and face.buffer(-min_width_m / 2, join_style="mitre").is_empty
-        for k, face in enumerate(faces)
-    ]
+    thin = [bool(result[k]) and _eroded(face, min_width_m).is_empty for k, face in enumerate(faces)]
     pending = {k for k, is_thin in enumerate(thin) if is_thin}
     if not pending:
         return ThinFaces(result, 0, 0.0)
@@ -69,8 +66,8 @@ def merge_thin_faces(
             for j in tree.query(faces[k], predicate="intersects"):
                 if j == k or not settled[j]:
                     continue
-                shared = faces[k].boundary.intersection(faces[j].boundary).length
-                if shared <= GRID_M or interval_length(minus(result[j], result[k])) > GRID_M:
+                shared = _contact_m(faces[k], faces[j])
+                if shared <= GRID_M or not _free_within(result[j], result[k]):
                     continue
                 if best is None or shared > best[0]:
                     best = (shared, int(j))
@@ -122,9 +119,24 @@ class ThinArms:
     dropped_m3: float
 
 
+def _eroded(polygon: Polygon, width_m: float) -> Polygon:
+    """Where a disk of diameter ``width_m`` inside ``polygon`` can be centred (mitred)."""
+    return polygon.buffer(-width_m / 2, join_style="mitre")
+
+
+def _contact_m(a: Polygon, b: Polygon) -> float:
+    """Length of the boundary two polygons share [m]."""
+    return a.boundary.intersection(b.boundary).length
+
+
+def _free_within(a: Intervals, b: Intervals) -> bool:
+    """Free intervals ``a`` lie within ``b`` (taking ``a`` over takes in no fixture material)."""
+    return interval_length(minus(a, b)) <= GRID_M
+
+
 def opening(polygon: Polygon, width_m: float) -> Polygon:
     """The part of ``polygon`` that a disk of diameter ``width_m`` sweeps (mitred corners)."""
-    inner = polygon.buffer(-width_m / 2, join_style="mitre")
+    inner = _eroded(polygon, width_m)
     if inner.is_empty:
         return inner
     return inner.buffer(width_m / 2, join_style="mitre").intersection(polygon)
@@ -172,8 +184,8 @@ def _widened_neighbour(
     for r, polygon in enumerate(polygons):
         if r == owner or not polygon.intersects(arm):
             continue
-        shared = polygon.boundary.intersection(arm.boundary).length
-        if shared <= GRID_M or interval_length(minus(intervals[r], intervals[owner])) > GRID_M:
+        shared = _contact_m(polygon, arm)
+        if shared <= GRID_M or not _free_within(intervals[r], intervals[owner]):
             continue
         kept = opening(polygon.union(arm), min_width_m).intersection(arm).area
         if kept < 0.99 * arm.area:
