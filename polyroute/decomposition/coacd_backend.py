@@ -42,6 +42,7 @@ from polyroute.decomposition.coacd import finish as _finish
 from polyroute.decomposition.coacd import pieces as _pieces
 from polyroute.decomposition.coacd import refine as _refine
 from polyroute.decomposition.coacd import slivers as _slivers
+from polyroute.decomposition.partition import cell_order
 from polyroute.decomposition.pieces import run_coacd
 from polyroute.errors import DecompositionError
 from polyroute.progress import ProgressCallback, no_progress
@@ -204,7 +205,7 @@ def decompose_coacd(
     built, overlaps, repaired = _finish.enforce_overlap(
         m3, free, built, tol_m3=options.overlap_tol_m3, repair=repair, fixtures=fixtures
     )
-    order = sorted(range(len(built)), key=lambda k: _cell_order(built[k]))
+    order = sorted(range(len(built)), key=lambda k: cell_order(built[k]))
     cells = [_relabel(built[k], n) for n, k in enumerate(order)]
     volume_sum = float(sum(c.volume_m3 for c in cells))
     dropped = float(refine_report.pop("dropped_volume_m3")) + flat_m3
@@ -319,15 +320,6 @@ def _points_key(points: np.ndarray) -> tuple[float, ...]:
     lo, hi = points.min(axis=0), points.max(axis=0)
     mid = (lo + hi) / 2
     return (round(lo[2], 6), round(mid[1], 6), round(mid[0], 6), round(hi[2], 6))
-
-
-def _cell_order(cell: ConvexCell) -> tuple[float, float, float]:
-    c = cell.centroid_m
-    return (
-        round(float(cell.vertices_m[:, 2].min()), 6),
-        round(float(c[1]), 6),
-        round(float(c[0]), 6),
-    )
 
 
 def _relabel(cell: ConvexCell, number: int) -> ConvexCell:
