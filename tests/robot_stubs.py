@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from polyroute.decomposition.base import ConvexCell
+
 
 @dataclass(frozen=True)
 class Point:
@@ -34,3 +36,16 @@ class Scene:
     board_thickness_m: float = 0.01
     T_world_board: np.ndarray = field(default_factory=lambda: np.eye(4))
     T_world_base: np.ndarray | None = None
+
+
+def box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> ConvexCell:
+    """An axis-aligned box as a convex fixture piece [m]."""
+    corners = [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+    return ConvexCell.from_points(np.array(corners, dtype=float))
+
+
+#: A block at the board centre and a post beside it, as named fixture pieces.
+FIXTURES = (
+    ("block", box((-0.03, -0.03, 0.0), (0.03, 0.03, 0.04))),
+    ("post", box((0.10, 0.08, 0.0), (0.12, 0.10, 0.06))),
+)

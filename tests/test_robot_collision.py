@@ -7,20 +7,10 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from polyroute.decomposition.base import ConvexCell  # noqa: E402
+from robot_stubs import FIXTURES  # noqa: E402
+
 from polyroute.robot import UR3, BoardSpec, CollisionWorld, RobotModel, solve_ik  # noqa: E402
 from polyroute.robot.link_motion import joint_axis, segment_samples  # noqa: E402
-
-
-def box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> ConvexCell:
-    corners = [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    return ConvexCell.from_points(np.array(corners, dtype=float))
-
-
-FIXTURES = (
-    ("block", box((-0.03, -0.03, 0.0), (0.03, 0.03, 0.04))),
-    ("post", box((0.10, 0.08, 0.0), (0.12, 0.10, 0.06))),
-)
 
 
 @pytest.fixture(scope="module")

@@ -7,9 +7,8 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from robot_stubs import Plan, Point, Scene, Step  # noqa: E402
+from robot_stubs import FIXTURES, Plan, Point, Scene, Step, box  # noqa: E402
 
-from polyroute.decomposition.base import ConvexCell  # noqa: E402
 from polyroute.robot import (  # noqa: E402
     UR3,
     WAYPOINT_NAMES,
@@ -25,16 +24,6 @@ from polyroute.robot import (  # noqa: E402
 )
 from polyroute.robot.link_motion import segment_samples  # noqa: E402
 
-
-def box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> ConvexCell:
-    corners = [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    return ConvexCell.from_points(np.array(corners, dtype=float))
-
-
-FIXTURES = (
-    ("block", box((-0.03, -0.03, 0.0), (0.03, 0.03, 0.04))),
-    ("post", box((0.10, 0.08, 0.0), (0.12, 0.10, 0.06))),
-)
 BOARD = BoardSpec((0.38, 0.38), 0.01, np.eye(4))
 
 
