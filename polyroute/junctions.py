@@ -7,16 +7,11 @@ a T-junction, included); a point belongs to every cell whose closure holds it wi
 ``tol.plane_m``. A junction needs a point at least :data:`FREE_MARGIN_M` from every fixture
 piece, and only cells that hold no fixture material take part (``corners`` cells hold wedges
 of the fixtures at their corners: round such a corner a loop may enclose the fixture).
-
-:func:`visibility_stars` finds the larger sets a sounder rule could use (docs/encoding.md,
-"Visibility stars"); the reduction does not use them yet.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -161,107 +156,3 @@ def _edges_within(graph: SpatialGraph, junctions: list[tuple[int, ...]]) -> froz
         for v in cells[i + 1 :]
         if graph.has_edge(u, v)
     )
-
-
-# --- visibility stars (issue 13 item 4, groundwork: not used by the reduction yet) -------------
-
-
-@dataclass(frozen=True)
-class VisibilityStars:
-    """Maximal visibility stars of a graph: cells whose cone from a common free centre is free.
-
-    The star of a free point ``p`` is the set of fixture-free cells ``C`` with no fixture
-    material in ``conv({p} U C)`` (penetration depth at most :data:`OVERLAP_DEPTH_M` with every
-    fixture piece, decided exactly by :func:`polyroute.visibility_kernels.seen_cells`). Any two
-    walks inside one star with the same ends are homotopic in free space (the straight-line
-    homotopy to ``p``). A thin-gap edge counts inside a star only when the cone over the hull
-    of its two cells is free too. Centres: every junction point and every free cell centroid.
-
-    Attributes:
-        stars: the cells of each star (three or more), sorted; maximal sets only.
-        centres_m: a centre of each star, world frame [m].
-        gap_edges: per star, the thin-gap edges ``(u, v)`` usable inside it.
-        build_time_s: wall time of :func:`visibility_stars` [s].
-    """
-
-    stars: tuple[tuple[int, ...], ...]
-    centres_m: tuple[tuple[float, float, float], ...]
-    gap_edges: tuple[frozenset[tuple[int, int]], ...]
-    build_time_s: float
-
-
-def visibility_stars(graph: SpatialGraph, *, depth_m: float = OVERLAP_DEPTH_M) -> VisibilityStars:
-    """The maximal visibility stars of ``graph`` (see :class:`VisibilityStars`)."""
-    from polyroute.decomposition.base import ConvexCell
-
-    start_s = time.perf_counter()
-    pieces = [piece for _, piece in graph.fixture_pieces]
-    everything = [list(range(graph.n_cells))]
-    held = _cells_overlapping_fixtures(graph, everything, depth_m)
-    free = [c for c in range(graph.n_cells) if c not in held]
-    centres = np.array(
-        [*graph.junctions.points_m, *(graph.cells[c].centroid_m for c in free)], dtype=float
-    ).reshape(-1, 3)
-    centres = np.ascontiguousarray(centres[graph.fixture_distance_m(centres) > FREE_MARGIN_M])
-    held_free = set(free)
-    gaps = sorted(
-        key
-        for key, portal in graph.portals.items()
-        if portal.gap_m > 0 and key[0] in held_free and key[1] in held_free
-    )
-    hulls = [
-        ConvexCell.from_points(np.vstack([graph.cells[u].vertices_m, graph.cells[v].vertices_m]))
-        for u, v in gaps
-    ]
-    polys = [graph.cells[c] for c in free] + hulls
-    if pieces and polys and len(centres):
-        from polyroute.visibility_kernels import seen_cells
-
-        seen = seen_cells(centres, *_padded(polys), *_padded(pieces), depth_m)
-    else:
-        seen = np.ones((len(centres), len(polys)), dtype=bool)
-    found: dict[frozenset[int], tuple[frozenset[tuple[int, int]], np.ndarray]] = {}
-    for row, centre in zip(seen, centres, strict=True):
-        cells = frozenset(c for c, s in zip(free, row[: len(free)], strict=True) if s)
-        if len(cells) < 3:
-            continue
-        usable = frozenset(
-            e for e, s in zip(gaps, row[len(free) :], strict=True) if s and set(e) <= cells
-        )
-        before = found.get(cells)
-        found[cells] = (usable | before[0], before[1]) if before else (usable, centre)
-    kept: list[frozenset[int]] = []
-    for cells in sorted(found, key=lambda s: (-len(s), sorted(s))):
-        if not any(cells <= other for other in kept):
-            kept.append(cells)
-    kept.sort(key=sorted)
-    return VisibilityStars(
-        stars=tuple(tuple(sorted(cells)) for cells in kept),
-        centres_m=tuple(tuple(float(x) for x in found[cells][1]) for cells in kept),
-        gap_edges=tuple(found[cells][0] for cells in kept),
-        build_time_s=time.perf_counter() - start_s,
-    )
-
-
-def _padded(polys: Sequence[ConvexCell]) -> tuple[np.ndarray, ...]:
-    """Vertices, edges and planes of convex polytopes, padded, with counts and boxes."""
-    edges = []
-    for poly in polys:
-        f = poly.faces
-        pairs = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-        edges.append(np.unique(np.sort(pairs, axis=1), axis=0))
-    n = len(polys)
-    v_max = max(len(p.vertices_m) for p in polys)
-    e_max = max(len(e) for e in edges)
-    f_max = max(len(p.equations) for p in polys)
-    vertices, planes = np.zeros((n, v_max, 3)), np.zeros((n, f_max, 4))
-    edge_rows = np.zeros((n, e_max, 2), dtype=np.int64)
-    counts = np.zeros((3, n), dtype=np.int64)
-    for i, (poly, e) in enumerate(zip(polys, edges, strict=True)):
-        vertices[i, : len(poly.vertices_m)] = poly.vertices_m
-        edge_rows[i, : len(e)] = e
-        planes[i, : len(poly.equations)] = poly.equations
-        counts[:, i] = len(poly.vertices_m), len(e), len(poly.equations)
-    lo = np.ascontiguousarray([p.vertices_m.min(axis=0) for p in polys], dtype=float)
-    hi = np.ascontiguousarray([p.vertices_m.max(axis=0) for p in polys], dtype=float)
-    return vertices, counts[0].copy(), edge_rows, counts[1].copy(), planes, counts[2].copy(), lo, hi

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from polyroute.cables import cable_through_walk, cell_point, random_walk
 from polyroute.encoding import EncodeOptions, encode
 from polyroute.errors import EncodingError
-from polyroute.junctions import FREE_MARGIN_M, OVERLAP_DEPTH_M, visibility_stars
+from polyroute.junctions import FREE_MARGIN_M, OVERLAP_DEPTH_M
 from polyroute.moves import candidate_moves
 from polyroute.routing import plan_route
 from polyroute.scene import available_scenes
@@ -304,53 +304,6 @@ def test_junction_points_are_free_and_shared_by_fixture_free_cells(corpus, name)
     assert table.edges == {
         (u, v) for j in table.junctions for u in j for v in j if u < v and g.has_edge(u, v)
     }
-
-
-@pytest.mark.parametrize("name", SCENES)
-def test_visibility_star_cones_hold_no_fixture_material(corpus, name):
-    # groundwork for issue 13 item 4: sampled points of the cone from a star's centre over
-    # each of its cells are never deeper than the tolerance inside a fixture piece, every star
-    # is maximal, and every junction lies in a star (a junction is a star of its point)
-    g = _graph(corpus, name)
-    if g is None:
-        return  # refused, as checked by taken()
-    found = visibility_stars(g)
-    sets = [frozenset(s) for s in found.stars]
-    assert all(len(s) >= 3 and not any(s < other for other in sets) for s in sets)
-    assert all(any(j <= s for s in sets) for j in _sets(g))
-    rng = np.random.default_rng(0)
-    for cells, centre in zip(found.stars, found.centres_m, strict=True):
-        p = np.array(centre)
-        assert g.fixture_distance_m(p[None])[0] > FREE_MARGIN_M
-        for c in rng.choice(cells, size=min(4, len(cells)), replace=False):
-            vertices = g.cells[c].vertices_m
-            q = rng.dirichlet(np.ones(len(vertices)), size=300) @ vertices
-            s = rng.random((300, 1)) ** 0.5
-            cone = p + s * (q - p)
-            for _, piece in g.fixture_pieces:
-                assert (piece.signed_distance_bound(cone) >= -OVERLAP_DEPTH_M).all(), (c, p)
-
-
-def test_a_cone_is_blocked_by_a_wall_and_not_by_a_touching_block():
-    from polyroute.decomposition import ConvexCell
-    from polyroute.junctions import _padded
-    from polyroute.visibility_kernels import seen_cells
-
-    def box(lo, hi):
-        corners = np.array(np.meshgrid(*zip(lo, hi, strict=True))).reshape(3, -1).T
-        return ConvexCell.from_points(corners)
-
-    cell = box((0.04, 0.0, 0.0), (0.05, 0.01, 0.01))
-    p = np.array([[0.0, 0.005, 0.005]])
-
-    def seen(piece):
-        return bool(seen_cells(p, *_padded([cell]), *_padded([piece]), OVERLAP_DEPTH_M)[0, 0])
-
-    assert not seen(box((0.02, 0.004, 0.004), (0.021, 0.006, 0.006)))  # a pin on the way
-    assert not seen(box((0.02, -0.1, -0.1), (0.02001, 0.1, 0.1)))  # a 10 um sheet across it
-    assert seen(box((0.05, 0.0, 0.0), (0.06, 0.01, 0.01)))  # behind the cell, touching it
-    assert seen(box((0.02, 0.02, 0.0), (0.03, 0.03, 0.01)))  # beside the cone
-    assert seen(box((0.04, 0.01 - 5e-5, 0.0), (0.05, 0.02, 0.01)))  # 50 um into the cell
 
 
 def test_cells_holding_fixture_wedges_join_no_junction(loaded_scenes):
