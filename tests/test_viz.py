@@ -272,3 +272,39 @@ def test_no_temp_files_after_write(demo, tmp_path):
     for _ in range(3):
         viewer.save_html(tmp_path / "x.html")
     assert os.listdir(tmp_path) == ["x.html"]
+
+
+def test_plan_layer_draws_steps_whose_points_repeat():
+    """A via point on the pick, or a place at the pick, still draws (found on a random scene)."""
+    from polyroute.viz.layers import add_plan
+
+    def point(xyz):
+        return types.SimpleNamespace(position_m=np.array(xyz, dtype=float))
+
+    a, b, c = [0.01, 0.02, 0.007], [0.05, 0.02, 0.007], [0.05, 0.06, 0.007]
+    steps = [
+        types.SimpleNamespace(
+            pick=point(a),
+            via_m=(np.array(a),),
+            place=point(b),
+            hold_m=(),
+            phase="m1",
+            name="via on the pick",
+        ),
+        types.SimpleNamespace(
+            pick=point(a),
+            via_m=(np.array(b), np.array(b)),
+            place=point(c),
+            hold_m=(),
+            phase="m2",
+            name="repeated via",
+        ),
+        types.SimpleNamespace(
+            pick=point(a), via_m=(), place=point(a), hold_m=(), phase="m3", name="in place"
+        ),
+    ]
+    viewer = SceneViewer()
+    add_plan(viewer, types.SimpleNamespace(steps=steps))
+    paths = {_unpack(c)["path"] for c in viewer.commands()}
+    for name in ("m1/via_on_the_pick", "m2/repeated_via", "m3/in_place"):
+        assert f"/polyroute/plan/{name}" in paths

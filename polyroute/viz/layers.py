@@ -173,8 +173,8 @@ def add_plan(
     radius = palette.arrow_radius_m
     for step in plan.steps:
         path = [step.pick.position_m, *step.via_m, step.place.position_m]
-        path_m = np.asarray(path, dtype=float).reshape(-1, 3) + lift
-        parts = [meshes.arrow(path_m[-2], path_m[-1], radius)]
+        path_m = _distinct(np.asarray(path, dtype=float).reshape(-1, 3) + lift)
+        parts = [meshes.arrow(path_m[-2 if len(path_m) > 1 else -1], path_m[-1], radius)]
         if len(path_m) > 2:
             parts.insert(0, meshes.tube(path_m[:-1], radius))
         material = _phong(viewer, palette.step_color(step.phase))
@@ -189,6 +189,13 @@ def add_plan(
             meshes.spheres(unique + lift, palette.fixed_point_radius_m),
             material,
         )
+
+
+def _distinct(points_m: np.ndarray) -> np.ndarray:
+    """``points_m`` without points that repeat the one before (a via point at the pick)."""
+    keep = np.ones(len(points_m), dtype=bool)
+    keep[1:] = np.linalg.norm(np.diff(points_m, axis=0), axis=1) > 1e-9
+    return points_m[keep]
 
 
 def _safe(name: str) -> str:
