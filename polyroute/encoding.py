@@ -19,19 +19,17 @@ from typing import Literal
 import numpy as np
 
 from polyroute.cable_files import MAX_POINTS, read_cable, validate_points
+from polyroute.compiled_walk import MAX_SAMPLES, compiled_walk
 from polyroute.errors import EncodingError
 from polyroute.graph import SpatialGraph
-from polyroute.locate import CellLocator, GridLocator, locator_for
+from polyroute.locate import CellLocator, locator_for
 from polyroute.sequences import (
-    OUTSIDE,
     collapse_repeats,
     configuration_from_string,
     unpack_walk_summary,
 )
 from polyroute.tolerances import TOL, Tolerances
-
-#: Largest number of samples after resampling.
-MAX_SAMPLES = 2_000_000
+from polyroute.walk_refinement import refine
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,14 +212,14 @@ def encode(
     points = points_m if _plain_points(points_m) else validate_points(points_m)
     junctions = graph.junctions if options.reduce_slack else None
     kernel_reduces = options.reduce_slack and not junctions  # else unpack_walk_summary does
-    walk = _compiled_walk(points, graph, locator, options, kernel_reduces)  # type: ignore[arg-type]
+    walk = compiled_walk(points, graph, locator, options, kernel_reduces)  # type: ignore[arg-type]
     if walk is None:
         from polyroute import halfspace_kernels
 
         points = validate_points(points)
         samples, arc = resample(points, options.spacing_m)
         vertices = locator.locate(samples, tol=options.tol)
-        samples, arc, vertices = _refine(samples, arc, vertices, graph, locator, options)
+        samples, arc, vertices = refine(samples, arc, vertices, graph, locator, options)
         vertices = np.ascontiguousarray(vertices, dtype=np.int64)
         summary = halfspace_kernels.summarize_walk(vertices, kernel_reduces)
     else:
@@ -281,276 +279,6 @@ def _plain_points(points: object) -> bool:
         and points.shape[1] == 3
         and 2 <= points.shape[0] <= MAX_POINTS
     )
-
-
-def _refine_rounds(options: EncodeOptions) -> int:
-    return max(int(np.ceil(options.max_refine_depth / np.log2(REFINE_SPLIT))), 1)
-
-
-def _adjacency_csr(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray]:
-    """Neighbours of every vertex as CSR arrays over ``vertex + 1`` (built once per graph)."""
-    if "adjacency_csr" not in graph.derived:
-        n = len(graph.cells) + 1
-        neighbours = [[] for _ in range(n)]
-        for u, v in graph.graph.edges():
-            neighbours[int(u) + 1].append(int(v) + 1)
-            neighbours[int(v) + 1].append(int(u) + 1)
-        ptr = np.zeros(n + 1, dtype=np.int64)
-        ptr[1:] = np.cumsum([len(x) for x in neighbours])
-        idx = np.array([w for x in neighbours for w in sorted(x)], dtype=np.int64)
-        graph.derived["adjacency_csr"] = (ptr, idx)
-    return graph.derived["adjacency_csr"]  # type: ignore[return-value]
-
-
-def _compiled_walk(
-    points: np.ndarray,
-    graph: SpatialGraph,
-    locator: CellLocator,
-    options: EncodeOptions,
-    reduce_palindromes: bool = True,
-) -> tuple[np.ndarray, ...] | None:
-    """Samples, arc lengths, vertices and the walk's summary in one compiled call, or ``None``.
-
-    Only for the grid locator, and only when the cable needs none of the rarer steps (a sample
-    in no cell within the plane tolerance, a crossing through an edge or corner, an error): then
-    :func:`polyroute.halfspace_kernels.encode_walk` gives what resampling, location and the
-    refinement rounds of :func:`_refine` give, with
-    :func:`polyroute.halfspace_kernels.summarize_walk` of the vertices, and ``None`` sends the
-    cable step by step.
-    """
-    if not options.fast_path or not isinstance(locator, GridLocator) or locator.graph is not graph:
-        return None
-    # the arguments for these options: the last options' by identity (no hashing of the
-    # tolerances in a loop), else by value
-    last = locator.derived.get("walk, last options")
-    if last is not None and last[0] is options:
-        args = last[1]
-    else:
-        args = _walk_arguments(graph, locator, options)
-        locator.derived["walk, last options"] = (options, args)
-    kernels = locator.kernels
-    *walk, status = kernels.encode_walk(points, float(options.spacing_m), *args, reduce_palindromes)
-    if status != kernels.WALK_DONE:
-        return None
-    return walk
-
-
-def _walk_arguments(graph: SpatialGraph, locator: CellLocator, options: EncodeOptions) -> tuple:
-    """The constant arguments of :func:`polyroute.halfspace_kernels.encode_walk` (cached)."""
-    key = ("walk", options.tol, options.max_refine_depth)
-    args = locator.derived.get(key)
-    if args is None:
-        tol = options.tol
-        ptr, idx = _adjacency_csr(graph)
-        args = locator.derived[key] = (
-            MAX_SAMPLES,
-            locator.T_board_world,
-            locator.T_world_board,
-            locator.work_lo,
-            locator.work_hi,
-            np.array(
-                [
-                    locator.lift_m,
-                    tol.penetration_m,
-                    tol.plane_m,
-                    tol.merge_m,
-                    _lipschitz(locator.planes),
-                ]
-            ),
-            np.array([_refine_rounds(options), REFINE_SPLIT], dtype=np.int64),
-            locator.grid_lo,
-            locator.voxel_m,
-            locator.dims,
-            locator.table,
-            locator.planes,
-            locator.plane_counts,
-            _flat_planes(locator),
-            ptr,
-            idx,
-        )
-    return args  # type: ignore[return-value]
-
-
-def _lipschitz(planes: np.ndarray) -> float:
-    """How fast a half-space value can change per metre moved: the longest normal, a hair over.
-
-    Normals are unit up to rounding; the margin keeps the compiled walk's skipped plane tests
-    (:func:`polyroute.halfspace_kernels._locate_rows`) on the safe side of the plane tolerance.
-    """
-    return float(np.linalg.norm(planes[:, :, :3], axis=2).max(initial=1.0)) * (1 + 1e-9)
-
-
-def _flat_planes(locator: CellLocator) -> np.ndarray:
-    """(C, Hmax) mask of the cell planes parallel to the board (padding rows included)."""
-    from polyroute import halfspace_kernels
-
-    R_board_world = locator.T_board_world[:3, :3]
-    normals_board = locator.planes[:, :, :3] @ R_board_world.T
-    along_board = np.linalg.norm(normals_board[:, :, :2], axis=2)
-    return np.ascontiguousarray(along_board <= halfspace_kernels.FLAT_SLOPE)
-
-
-#: Each refinement round cuts every segment whose end cells are not adjacent into this many.
-REFINE_SPLIT = 8
-
-
-def _refine(
-    samples: np.ndarray,
-    arc: np.ndarray,
-    vertices: np.ndarray,
-    graph: SpatialGraph,
-    locator: CellLocator,
-    options: EncodeOptions,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Insert samples between consecutive samples whose cells are not adjacent.
-
-    All such segments are subdivided together, ``REFINE_SPLIT`` parts a round, one vectorised
-    location call a round, until every step is adjacent or a segment is shorter than
-    ``tol.merge_m`` (or ``max_refine_depth`` bisections' worth of rounds have run); what is left
-    is a crossing exactly through an edge or corner shared by several cells, bridged by
-    :func:`_corner_path`, or a jump across a fixture, which is an error.
-    """
-    t = np.arange(1, REFINE_SPLIT) / REFINE_SPLIT
-    rounds = _refine_rounds(options)
-    for _ in range(rounds):
-        bad = _non_adjacent_steps(vertices, graph)
-        if not len(bad):
-            return samples, arc, vertices
-        p, q = samples[bad], samples[bad + 1]
-        long_enough = np.linalg.norm(q - p, axis=1) >= options.tol.merge_m
-        if not long_enough.any():
-            break
-        bad, p, q = bad[long_enough], p[long_enough], q[long_enough]
-        new_pts = (p[:, None, :] + (q - p)[:, None, :] * t[None, :, None]).reshape(-1, 3)
-        new_arc = (arc[bad][:, None] + (arc[bad + 1] - arc[bad])[:, None] * t[None, :]).ravel()
-        new_v = locator.locate(new_pts, tol=options.tol)
-        samples, arc, vertices = _merge_samples(samples, arc, vertices, new_pts, new_arc, new_v)
-    bad = _non_adjacent_steps(vertices, graph)
-    if not len(bad):
-        return samples, arc, vertices
-    extra = [
-        _bridge_corner(
-            samples[k],
-            samples[k + 1],
-            int(vertices[k]),
-            int(vertices[k + 1]),
-            float(arc[k]),
-            float(arc[k + 1]),
-            graph,
-            locator,
-            options,
-        )
-        for k in bad
-    ]
-    pts = np.array([e[0] for row in extra for e in row]).reshape(-1, 3)
-    arcs = np.array([e[1] for row in extra for e in row])
-    verts = np.array([e[2] for row in extra for e in row], dtype=np.int64)
-    return _merge_samples(samples, arc, vertices, pts, arcs, verts)
-
-
-def _jump_message(
-    p: np.ndarray,
-    q: np.ndarray,
-    a: int,
-    b: int,
-    s_p: float,
-    locator: CellLocator,
-    options: EncodeOptions,
-) -> str:
-    """Why the cable cannot go from cell ``a`` at ``p`` to cell ``b`` at ``q``, with both points."""
-    mid = 0.5 * (p + q)
-    holding = locator.cells_near(mid, radius_m=options.tol.plane_m)
-    if not holding:
-        cause = (
-            "no cell holds the point between them: the decomposition leaves a gap there "
-            "(the backend report's dropped_thin_gaps_m3 counts such gaps)"
-        )
-    else:
-        cause = (
-            f"cells {a} and {b} meet there at an edge or a corner, without a portal a cable can "
-            f"pass through (cells there: {', '.join(map(str, sorted(holding)))})"
-        )
-    return (
-        f"the cable jumps from vertex {a} to the non-adjacent vertex {b} between "
-        f"{np.round(p, 7).tolist()} and {np.round(q, 7).tolist()} m "
-        f"({np.linalg.norm(q - p) * 1e6:.1f} um apart, arc length {s_p:.4f} m): {cause}"
-    )
-
-
-def _non_adjacent_steps(vertices: np.ndarray, graph: SpatialGraph) -> np.ndarray:
-    change = np.flatnonzero(vertices[1:] != vertices[:-1])
-    has_edge = graph.graph.has_edge
-    return np.array(
-        [k for k in change.tolist() if not has_edge(int(vertices[k]), int(vertices[k + 1]))],
-        dtype=np.int64,
-    )
-
-
-def _merge_samples(
-    samples: np.ndarray,
-    arc: np.ndarray,
-    vertices: np.ndarray,
-    new_pts: np.ndarray,
-    new_arc: np.ndarray,
-    new_v: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    all_a = np.concatenate([arc, new_arc])
-    order = np.argsort(all_a, kind="stable")
-    return (
-        np.vstack([samples, new_pts])[order],
-        all_a[order],
-        np.concatenate([vertices, new_v])[order],
-    )
-
-
-def _bridge_corner(
-    p: np.ndarray,
-    q: np.ndarray,
-    a: int,
-    b: int,
-    s_p: float,
-    s_q: float,
-    graph: SpatialGraph,
-    locator: CellLocator,
-    options: EncodeOptions,
-) -> list[tuple[np.ndarray, float, int]]:
-    """Samples between p (in a) and q (in b) through the cells touching their midpoint."""
-    path = _corner_path(p, q, a, b, graph, locator)
-    if path is None:
-        crossed = locator.fixture_near(0.5 * (p + q), radius_m=options.tol.penetration_m)
-        if crossed is not None:
-            raise EncodingError(
-                f"the cable passes through fixture {crossed!r} near "
-                f"{np.round(0.5 * (p + q), 5).tolist()} m (arc length {s_p:.4f} m): it "
-                f"crosses from cell {a} to cell {b}, which lie on the two sides of it"
-            )
-        raise EncodingError(_jump_message(p, q, a, b, s_p, locator, options))
-    n = len(path)
-    return [
-        (p + (q - p) * (k + 1) / (n + 1), s_p + (s_q - s_p) * (k + 1) / (n + 1), v)
-        for k, v in enumerate(path)
-    ]
-
-
-def _corner_path(
-    p: np.ndarray, q: np.ndarray, a: int, b: int, graph: SpatialGraph, locator: CellLocator
-) -> list[int] | None:
-    """Cells between ``a`` and ``b`` where the cable passes exactly through an edge or corner.
-
-    The shortest walk through the cells touching that point.
-    """
-    import networkx as nx
-
-    point = 0.5 * (p + q)
-    near = set(locator.cells_near(point, radius_m=1e-5)) | {a, b}
-    if OUTSIDE in (a, b):
-        near.add(OUTSIDE)
-    sub = graph.graph.subgraph(near)
-    try:
-        path = nx.shortest_path(sub, a, b)
-    except (nx.NetworkXNoPath, nx.NodeNotFound):
-        return None
-    return [int(v) for v in path[1:-1]]
 
 
 def encode_many(

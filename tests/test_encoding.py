@@ -262,23 +262,23 @@ def test_compiled_walk_equals_the_step_by_step_encoder(corpus, name, seed, steps
 def test_compiled_walk_handles_the_bundled_cables(nist):
     # the fast path is taken (not always handed back) for ordinary cables, and is what the
     # default options use
-    from polyroute.encoding import _compiled_walk
+    from polyroute.compiled_walk import compiled_walk
 
     g = nist.graph
     for cable in ("current.csv", "goal.csv"):
         points = read_cable(nist.scene.folder / "cables" / cable)
-        assert _compiled_walk(points, g, locator_for(g), EncodeOptions()) is not None
+        assert compiled_walk(points, g, locator_for(g), EncodeOptions()) is not None
         _same_encoding(encode(points, g), encode(points, g, options=STEP_BY_STEP))
 
 
 def test_step_by_step_path_still_resolves_what_the_kernel_hands_back(nist_layered):
     # an end 1 mm inside a post is in no exact cell: the kernel hands the cable back, the
     # step-by-step encoder resolves it within the perception tolerance
-    from polyroute.encoding import _compiled_walk
+    from polyroute.compiled_walk import compiled_walk
 
     noisy = np.array([[-0.15, -0.05, R], [-0.136, 0.0, R]])  # post_4: radius 7 mm at x = -0.13
     g = nist_layered.graph
-    assert _compiled_walk(noisy, g, locator_for(g), EncodeOptions()) is None
+    assert compiled_walk(noisy, g, locator_for(g), EncodeOptions()) is None
     _same_encoding(encode(noisy, g), encode(noisy, g, options=STEP_BY_STEP))
 
 
