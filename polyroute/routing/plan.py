@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import FrozenInstanceError
-from operator import ne
-from typing import Any, Literal, NamedTuple, Protocol
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
 from polyroute.errors import RoutingError
 from polyroute.routing import dp
 from polyroute.routing.cost import Problem, element_costs, outside_matches
-from polyroute.sequences import OUTSIDE, as_vertex_sequence, reduce_slack
+from polyroute.routing.inputs import GraphLike, check_inputs, prepare_inputs, validate_inputs
+from polyroute.sequences import reduce_slack
 
 Op = Literal["keep", "replace", "remove", "insert"]
 
@@ -25,21 +25,6 @@ PYTHON_MAX_CELLS = 64
 #: Most alignment cells, (len(current) + 1) * (len(goal) + 1) before slack reduction, of one
 #: plan: the backtrace keeps about a byte a cell (100 MB), a plan this size takes ~2 s.
 MAX_CELLS = 100_000_000
-
-
-class GraphLike(Protocol):
-    """What routing needs from a spatial graph."""
-
-    tunnel_vertices: frozenset[int]
-
-    @property
-    def vertices(self) -> Iterable[int]:
-        """Every vertex of the graph, ``-1`` included."""
-        ...
-
-    def has_vertex(self, vertex: int) -> bool:
-        """Whether ``vertex`` is a vertex of the graph."""
-        ...
 
 
 class EditAction(NamedTuple):
@@ -323,7 +308,7 @@ def _plan(
             f"graph must be a spatial graph (polyroute.graph.build_graph), got "
             f"{type(graph).__name__}"
         )
-    cur, gol, tunnel_set, limit = _validated(current, goal, tunnels, graph)
+    cur, gol, tunnel_set, limit = validate_inputs(current, goal, tunnels, graph)
     if (len(cur) + 1) * (len(gol) + 1) > MAX_CELLS:
         raise RoutingError(
             f"a {len(cur)} x {len(gol)} plan needs {(len(cur) + 1) * (len(gol) + 1):,} alignment "
@@ -332,14 +317,14 @@ def _plan(
         )
     junctions = getattr(graph, "junctions", None) if slack else None
     if junctions:  # the kernels' screen knows palindromes only: reduce here
-        cur, gol = _checked(graph, cur, gol, False, limit)
+        cur, gol = check_inputs(graph, cur, gol, False, limit)
         cur, gol = reduce_slack(cur, junctions), reduce_slack(gol, junctions)
         slack, limit = False, dp.NO_LIMIT
     if (len(cur) + 1) * (len(gol) + 1) > PYTHON_MAX_CELLS:
         cost, rev, rows = _compiled(cur, gol, tunnel_set, directed, backtrace, limit, slack)
         if cost >= 0:
             return cur, gol, tunnel_set, cost, rev, rows
-    cur, gol = _checked(graph, cur, gol, slack, limit)
+    cur, gol = check_inputs(graph, cur, gol, slack, limit)
     cost, rev, steps = _solve(cur, gol, tunnel_set, directed=directed, backtrace=backtrace)
     return cur, gol, tunnel_set, cost, rev, steps
 
@@ -367,145 +352,7 @@ def is_unit_cost(
 
     Then the cost is the plain Levenshtein distance (with the outside rule as the match).
     """
-    return _unit_cost(*_prepare(current, goal, tunnels, reduce_slack, None))
-
-
-_INT_ONLY = {int}
-_NO_TUNNELS: frozenset[int] = frozenset()
-
-
-def _plain_ints(values: tuple | list | frozenset | set) -> bool:
-    """Whether every entry is a plain ``int`` (not a bool) and none is below -1."""
-    return not values or (set(map(type, values)) == _INT_ONLY and min(values) >= OUTSIDE)
-
-
-def _sequence(value: Any, name: str) -> tuple[int, ...]:
-    kind = type(value)
-    if kind is tuple or kind is list:
-        # The common case, first: plain ints (not bools), none below -1. An exact list or
-        # tuple has no .vertices, so the attribute lookup is skipped too.
-        if not value or (set(map(type, value)) == _INT_ONLY and min(value) >= OUTSIDE):
-            return value if kind is tuple else tuple(value)
-        vertices = value
-    else:
-        vertices = getattr(value, "vertices", value)
-    if vertices is None:
-        raise RoutingError(f"{name} is None; expected a sequence of integer vertices")
-    if isinstance(vertices, np.ndarray) and vertices.dtype.kind in "iu":
-        vertices = vertices.tolist()
-    if isinstance(vertices, tuple | list | frozenset | set):
-        # Fast path, same result as as_vertex_sequence: plain ints (not bools), none below -1.
-        if _plain_ints(vertices):
-            return (
-                tuple(sorted(vertices))
-                if isinstance(vertices, set | frozenset)
-                else tuple(vertices)
-            )
-    try:
-        iter(vertices)
-    except TypeError:
-        raise RoutingError(
-            f"{name} must be a sequence of integer vertices (or have a .vertices tuple), "
-            f"got {type(value).__name__}"
-        ) from None
-    return as_vertex_sequence(vertices, name=name)
-
-
-def _sequences(current: Any, goal: Any) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """``_sequence`` of both, with one pass over both for the common case (lists or tuples)."""
-    kind_c, kind_g = type(current), type(goal)
-    if (kind_c is tuple or kind_c is list) and (kind_g is tuple or kind_g is list):
-        both = [*current, *goal]
-        if not both or (set(map(type, both)) == _INT_ONLY and min(both) >= OUTSIDE):
-            return (
-                current if kind_c is tuple else tuple(current),
-                goal if kind_g is tuple else tuple(goal),
-            )
-    return _sequence(current, "current"), _sequence(goal, "goal")
-
-
-#: The last tunnel frozenset found to hold plain ints (a loop plans with one set).
-_PLAIN_TUNNELS: list[frozenset[int] | None] = [None]
-
-
-def _plain_tunnels(tunnels: frozenset[int]) -> bool:
-    """:func:`_plain_ints` of a frozenset, remembered for the last one (it cannot change)."""
-    if tunnels is _PLAIN_TUNNELS[0]:
-        return True
-    if _plain_ints(tunnels):
-        _PLAIN_TUNNELS[0] = tunnels
-        return True
-    return False
-
-
-def _reduced(sequence: tuple[int, ...]) -> tuple[int, ...]:
-    """``reduce_slack(sequence)``, skipping the work when there is no repeat and no ``x y x``."""
-    if all(map(ne, sequence, sequence[1:])) and all(map(ne, sequence, sequence[2:])):
-        return sequence
-    return reduce_slack(sequence)
-
-
-def _prepare(
-    current: Any,
-    goal: Any,
-    tunnels: Iterable[int],
-    slack: bool,
-    graph: GraphLike | None,
-) -> tuple[tuple[int, ...], tuple[int, ...], frozenset[int]]:
-    """Validated, slack-reduced current and goal, and the tunnel set."""
-    cur, gol, tunnel_set, limit = _validated(current, goal, tunnels, graph)
-    cur, gol = _checked(graph, cur, gol, slack, limit)
-    return cur, gol, tunnel_set
-
-
-def _validated(
-    current: Any, goal: Any, tunnels: Iterable[int], graph: GraphLike | None
-) -> tuple[tuple[int, ...], tuple[int, ...], frozenset[int], int]:
-    """Sequences of plain ints, the tunnel set, and the vertex limit left to check.
-
-    The limit is the spatial graph's cell count (every vertex below it is known; the caller
-    checks it, by :func:`_checked` or a compiled kernel's screen), else no limit: the vertices
-    of another graph are checked here.
-    """
-    cur, gol = _sequences(current, goal)
-    if isinstance(tunnels, int):
-        tunnels = (tunnels,)
-    if type(tunnels) is frozenset and _plain_tunnels(tunnels):
-        tunnel_set = tunnels
-    elif tunnels == ():
-        tunnel_set = _NO_TUNNELS
-    else:
-        tunnel_set = frozenset(_sequence(tunnels, "tunnels"))
-    limit = dp.NO_LIMIT
-    if graph is not None:
-        if tunnel_set:
-            _check_known(graph, tuple(sorted(tunnel_set)), "tunnels")
-        n_cells = getattr(graph, "n_cells", None)
-        if type(n_cells) is int:
-            limit = n_cells  # a spatial graph's vertices are -1..n_cells-1
-        else:
-            _check_known(graph, cur, "current")
-            _check_known(graph, gol, "goal")
-        graph_tunnels = graph.tunnel_vertices
-        if graph_tunnels:
-            if not tunnel_set and type(graph_tunnels) is frozenset:
-                tunnel_set = graph_tunnels  # the same set each call (kernels keep its sort)
-            else:
-                tunnel_set = tunnel_set | frozenset(graph_tunnels)
-    return cur, gol, tunnel_set, limit
-
-
-def _checked(
-    graph: GraphLike | None, cur: tuple[int, ...], gol: tuple[int, ...], slack: bool, limit: int
-) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """The checks :func:`_validated` left to its caller, and the slack reduction."""
-    if graph is not None and limit != dp.NO_LIMIT:
-        _check_known(graph, cur, "current")
-        _check_known(graph, gol, "goal")
-    if slack:
-        cur = _reduced(cur)
-        gol = _reduced(gol)
-    return cur, gol
+    return _unit_cost(*prepare_inputs(current, goal, tunnels, reduce_slack, None))
 
 
 def _compiled(
@@ -543,24 +390,6 @@ def _compiled(
 def _unit_cost(cur: tuple[int, ...], gol: tuple[int, ...], tunnels: frozenset[int]) -> bool:
     """Whether no tunnel is away from the ends (the ``extra`` of an end element is 0)."""
     return not tunnels or (tunnels.isdisjoint(cur[1:-1]) and tunnels.isdisjoint(gol[1:-1]))
-
-
-def _check_known(graph: GraphLike, sequence: tuple[int, ...], name: str) -> None:
-    """Raise a :class:`RoutingError` naming the first entry of ``sequence`` not in ``graph``."""
-    n_cells = getattr(graph, "n_cells", None)
-    if type(n_cells) is int and (not sequence or max(sequence) < n_cells):
-        return  # a spatial graph's vertices are -1..n_cells-1; entries are >= -1 already
-    for k, vertex in enumerate(sequence):
-        if not graph.has_vertex(vertex):
-            known = sorted(int(v) for v in graph.vertices)
-            cells = [v for v in known if v != OUTSIDE]
-            if cells and cells == list(range(cells[0], cells[-1] + 1)):
-                valid = f"-1 (outside) and {cells[0]}..{cells[-1]}"
-            else:
-                valid = ", ".join(map(str, known)) or "(none)"
-            raise RoutingError(
-                f"{name}[{k}] = {vertex} is not a vertex of the graph; valid vertices: {valid}"
-            )
 
 
 def _solve(
