@@ -8,8 +8,10 @@ relations (a cycle basis of each junction), and eliminates generators that occur
 relation (Tietze moves). When no relation is left the group is free, and two walks with the same
 ends are homotopic in the complex exactly when their freely reduced words agree. The script
 prints the group per graph, then every crafted pair of ``tests/audit.py`` where that exact test
-and the encoder's answer disagree with what the pair must be. It is a probe for docs/encoding.md
-(why exact 3-D homotopy is not the configuration's notion of sameness), not a library stage.
+and the encoder's answer disagree with what the pair must be, also in the "ground" complex
+(only the cells most of whose points have no fixture material straight below). It is a probe
+for docs/encoding.md (why exact 3-D homotopy is not the configuration's notion of sameness), not
+a library stage.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import audit  # noqa: E402  (tests/audit.py: the crafted pairs)
+import networkx as nx  # noqa: E402
+import numpy as np  # noqa: E402
 from machine import describe  # noqa: E402
 
 from polyroute.decomposition import auto_backend, decompose  # noqa: E402
@@ -75,13 +79,15 @@ def _bfs_parents(graph, roots, allowed=None) -> dict[int, int | None]:
 class JunctionGroup:
     """The fundamental groupoid of a graph's junction complex, as a presented group."""
 
-    def __init__(self, g: SpatialGraph) -> None:
-        G = g.graph
+    def __init__(self, g: SpatialGraph, cells: set[int] | None = None) -> None:
+        G = g.graph if cells is None else g.graph.subgraph(cells)
         parent = _bfs_parents(G, sorted(G.nodes))
         tree = {(min(u, p), max(u, p)) for u, p in parent.items() if p is not None}
         edges = sorted((min(u, v), max(u, v)) for u, v in G.edges)
         self.generator = {e: k + 1 for k, e in enumerate(e for e in edges if e not in tree)}
-        relations = [r for cells in g.junctions.junctions for r in self._relations(G, cells)]
+        kept = [tuple(c for c in j if c in G) for j in g.junctions.junctions]
+        kept = [j for j in kept if len(j) >= 3 and nx.is_connected(G.subgraph(j))]
+        relations = [r for j in kept for r in self._relations(G, j)]
         self.n_relations = len(relations)
         self.image, self.left = _tietze(relations)
 
@@ -130,6 +136,30 @@ class JunctionGroup:
         return a[0] == b[0] and a[-1] == b[-1] and self.word(a) == self.word(b)
 
 
+def ground_cells(g: SpatialGraph, rng: np.random.Generator, samples: int = 64) -> set[int]:
+    """Cells (and ``-1``) most of whose points have no fixture material straight below them."""
+    out = {-1}
+    for index, cell in enumerate(g.cells):
+        points = rng.dirichlet(np.ones(len(cell.vertices_m)), size=samples) @ cell.vertices_m
+        below = np.zeros(len(points), dtype=bool)
+        for _, piece in g.fixture_pieces:
+            # the ray p - t z (t >= 0) meets the piece where every plane allows it
+            normals, offsets = piece.equations[:, :3], piece.equations[:, 3]
+            values, nz = points @ normals.T + offsets, normals[:, 2]
+            lo, hi = np.zeros(len(points)), np.full(len(points), np.inf)
+            for h in range(len(nz)):
+                if nz[h] > 1e-12:
+                    lo = np.maximum(lo, values[:, h] / nz[h])
+                elif nz[h] < -1e-12:
+                    hi = np.minimum(hi, values[:, h] / nz[h])
+                else:
+                    hi = np.where(values[:, h] > 1e-9, -1.0, hi)
+            below |= hi > lo + 1e-6
+        if below.mean() < 0.5:
+            out.add(index)
+    return out
+
+
 def _tietze(relations: list[Word]) -> tuple[dict[int, Word], list[Word]]:
     """Eliminate, shortest relation first, a generator occurring once in it."""
     image: dict[int, Word] = {}
@@ -167,7 +197,7 @@ def main() -> None:
     parser.add_argument("--backend", action="append", choices=("corners", "layered", "coacd"))
     args = parser.parse_args()
     print(describe())
-    print("| backend | scene | cells | edges | generators | relations | free | rank | s |")
+    print("| backend | scene | complex | cells | generators | relations | free | rank | s |")
     print("|---|---|---|---|---|---|---|---|---|")
     disagreements = []
     for backend in args.backend or ["corners", "layered", "coacd"]:
@@ -176,26 +206,36 @@ def main() -> None:
             if backend != "coacd" and auto_backend(scene) == "coacd":
                 continue  # corners and layered refuse leaning fixtures
             g = build_graph(decompose(scene, backend=backend), scene)
-            t0 = time.perf_counter()
-            group = JunctionGroup(g)
-            seconds = time.perf_counter() - t0
-            print(
-                f"| {backend} | {name} | {g.n_cells} | {g.graph.number_of_edges()} | "
-                f"{len(group.generator)} | {group.n_relations} | {group.free} | {group.rank} | "
-                f"{seconds:.3f} |"
-            )
+            ground = ground_cells(g, np.random.default_rng(0))
+            groups = {}
+            for complex_name, cells in (("all", None), ("ground", ground)):
+                t0 = time.perf_counter()
+                group = groups[complex_name] = JunctionGroup(g, cells)
+                seconds = time.perf_counter() - t0
+                n = g.n_cells if cells is None else len(cells) - 1
+                print(
+                    f"| {backend} | {name} | {complex_name} | {n} | {len(group.generator)} | "
+                    f"{group.n_relations} | {group.free} | {group.rank} | {seconds:.3f} |"
+                )
             for pair, a, b, must_differ in audit.cable_pairs(scene):
                 try:
                     va, vb = encode(a, g).vertices, encode(b, g).vertices
                 except PolyrouteError:
                     continue
-                homotopic = group.homotopic(va, vb)
-                if homotopic == must_differ or (va != vb) != must_differ:
-                    disagreements.append((backend, name, pair, must_differ, homotopic, va != vb))
+                homotopic = groups["all"].homotopic(va, vb)
+                if set(va) | set(vb) <= ground:
+                    on_ground = str(groups["ground"].homotopic(va, vb))
+                else:
+                    on_ground = "off the ground"
+                wrong = [homotopic == must_differ, on_ground == str(must_differ)]
+                if any(wrong) or (va != vb) != must_differ:
+                    row = (backend, name, pair, must_differ, homotopic, on_ground, va != vb)
+                    disagreements.append(row)
     print(
-        "\n| backend | scene | pair | must differ | homotopic in the complex | encodings differ |"
+        "\n| backend | scene | pair | must differ | homotopic | homotopic on the ground "
+        "| encodings differ |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for row in disagreements:
         print("| " + " | ".join(map(str, row)) + " |")
 
