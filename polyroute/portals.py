@@ -2,8 +2,9 @@
 
 Two cells share a portal when they have opposite, coincident facet planes whose face polygons
 overlap with positive area, or nearly opposite planes at most ``Tolerances.gap_m`` apart with free
-space between them (a thin gap where a decomposition cut a sliver away); a cell's face on a side
-wall of the work volume is its portal to the outside. Where cells hold fixture material (the
+space between them (a thin gap where a decomposition cut a sliver away) or overlapping by at most
+that much (mesh-backend cells sharing a thin slab); a cell's face on a side wall of the work
+volume is its portal to the outside. Where cells hold fixture material (the
 ``corners`` backend), the sections of the fixture pieces in the face's plane are taken off: a face
 through fixture material only is no portal, and the centre of a portal is a free point of it.
 """
@@ -185,12 +186,14 @@ def shared_face(
                 continue
             coincident = cos <= -1 + 1e-9 and abs(fa.offset + fb.offset) <= tol.plane_m
             offset, gap_m = fa.offset, 0.0
-            if not coincident:  # a thin gap: b's face lies beyond a's, nearly parallel
+            if not coincident:
+                # nearly parallel: b's face lies beyond a's (a thin gap) or inside a (the two
+                # cells overlap in a thin slab, as mesh backends leave them), by at most gap_m
                 beyond_m = fb.points @ fa.normal + fa.offset
-                if beyond_m.min() < -tol.plane_m or beyond_m.max() > tol.gap_m:
+                if beyond_m.min() < -tol.gap_m or beyond_m.max() > tol.gap_m:
                     continue
-                gap_m = float(beyond_m.max())
-                offset -= float(beyond_m.mean()) / 2  # the gap's middle plane
+                gap_m = max(float(beyond_m.max()), 0.0)
+                offset -= float(beyond_m.mean()) / 2  # the gap's (or the slab's) middle plane
             portal = _overlap_portal(
                 a,
                 b,

@@ -1,5 +1,6 @@
 """Portals across thin gaps: a decomposition that cut a sliver away leaves its neighbours a hair
-apart, and they stay adjacent unless fixture material fills the gap (issue 13, item 1)."""
+apart (or a mesh backend leaves them overlapping by a hair), and they stay adjacent unless
+fixture material fills the gap (issue 13, item 1)."""
 
 from __future__ import annotations
 
@@ -31,18 +32,30 @@ def _graph(cells: list[ConvexCell], pieces: tuple = ()) -> object:
     return build_graph(Decomposition(tuple(cells), pieces, "test", 0.0), SCENE)
 
 
-@settings(max_examples=25, deadline=None)
-@given(gap_m=st.floats(0.0, 5e-4), tilt_m=st.floats(-2e-5, 2e-5))
-def test_cells_a_thin_free_gap_apart_are_adjacent(gap_m: float, tilt_m: float) -> None:
-    """Against the plain rule: adjacent exactly when the gap is at most ``gap_m`` everywhere."""
+@settings(max_examples=40, deadline=None)
+@given(gap_m=st.floats(-5e-4, 5e-4), tilt_m=st.floats(-2e-5, 2e-5))
+def test_cells_a_thin_free_gap_apart_or_overlapping_are_adjacent(gap_m: float, tilt_m: float):
+    """Against the plain rule: adjacent exactly when the right cell's face lies within ``gap_m``
+    of the left cell's, beyond it (a gap) or inside it (a thin overlap, as CoACD leaves them)."""
     left = _box([-0.02, -0.01, 0.0], [0.0, 0.01, 0.02], tilt=tilt_m)
     right = _box([gap_m + max(tilt_m, 0.0), -0.01, 0.0], [0.02, 0.01, 0.02])
-    widest_m = gap_m + max(tilt_m, 0.0) - min(tilt_m, 0.0)
+    nearest_m, widest_m = gap_m, gap_m + abs(tilt_m)  # of the right face from the left one
     graph = _graph([left, right])
-    expected = widest_m <= TOL.gap_m or (gap_m == 0.0 and tilt_m == 0.0)
-    if abs(widest_m - TOL.gap_m) < 1e-7:
+    expected = -TOL.gap_m <= nearest_m and widest_m <= TOL.gap_m
+    if min(abs(widest_m - TOL.gap_m), abs(nearest_m + TOL.gap_m)) < 1e-7:
         return  # on the boundary, rounding decides
     assert graph.has_edge(0, 1) == expected, (gap_m, tilt_m)
+
+
+def test_cells_overlapping_in_a_thin_slab_share_a_portal_in_its_middle() -> None:
+    """Two cells overlapping by 6.6 um along nearly opposite faces (0.16 mrad apart), as found
+    on a random leaning-loop work cell: a cable crossing there used to be refused as a jump."""
+    left = _box([-0.02, -0.01, 0.0], [0.0, 0.01, 0.02], tilt=3.2e-6)
+    right = _box([-6.6e-6, -0.01, 0.0], [0.02, 0.01, 0.02])
+    portal = _graph([left, right]).portal(0, 1)
+    assert portal.gap_m == 0.0 and portal.area_m2 == pytest.approx(0.02 * 0.02, rel=1e-3)
+    board = np.linalg.inv(SCENE.T_world_board) @ np.append(portal.centre_m, 1.0)
+    assert -6.6e-6 < board[0] < 3.2e-6
 
 
 def test_a_gap_portal_lies_in_the_middle_of_the_gap() -> None:
