@@ -134,6 +134,11 @@ def main() -> None:
         default=None,
         help="with --motions: start no random pair after this many seconds",
     )
+    parser.add_argument(
+        "--no-keep-out",
+        action="store_true",
+        help="with --motions: outside places ignore the robot base (as before the keep-out)",
+    )
     args = parser.parse_args()
     print(f"platform : {platform.platform()}")
     print(f"cpu      : {cpu_model()}")
@@ -141,7 +146,8 @@ def main() -> None:
     print(f"numpy    : {np.__version__}")
     print(f"pinocchio: {version('pin')}  coal: {version('coal') if _has('coal') else '?'}")
     if args.motions is not None:
-        motion_table(args.motions, compare=args.compare, budget_s=args.budget_s)
+        motion_table(args.motions, compare=args.compare, budget_s=args.budget_s,
+                     keep_out=not args.no_keep_out)  # fmt: skip
         return
     robot = UR3()
     T = robot.T_world_base
@@ -214,8 +220,11 @@ def main() -> None:
     )
 
 
-def pipeline_plans(n_random: int):
-    """The nist_board scene, its decomposition and a lazy (name, ManipulationPlan) iterator."""
+def pipeline_plans(n_random: int, keep_out=None):
+    """The nist_board scene, its decomposition and a lazy (name, ManipulationPlan) iterator.
+
+    ``keep_out``: the robot's place keep-out (``robot.place_keep_out(T_world_board)``).
+    """
     from polyroute.cable_files import read_cable
     from polyroute.decomposition import decompose
     from polyroute.encoding import encode
@@ -240,7 +249,7 @@ def pipeline_plans(n_random: int):
             goal = encode(read_cable(f), graph)
             edit = plan_route(current, goal, graph=graph)
             plan = manipulation_plan(edit, graph, current_points=current, goal_points=goal,
-                                     simulator=sim())  # fmt: skip
+                                     simulator=sim(), keep_out=keep_out)  # fmt: skip
             yield f.stem, plan
         rng = np.random.default_rng(16)
         for k in range(n_random):
@@ -248,7 +257,8 @@ def pipeline_plans(n_random: int):
             b = random_cable(graph, sim(), length_m=scene.cable_length_m, rng=rng)
             edit = plan_route(a.configuration, b.configuration, graph=graph)
             plan = manipulation_plan(edit, graph, current_points=a.points_m,
-                                     goal_points=b.points_m, simulator=sim())  # fmt: skip
+                                     goal_points=b.points_m, simulator=sim(),
+                                     keep_out=keep_out)  # fmt: skip
             yield f"random_{k}", plan
 
     return scene, dec, plans()
@@ -279,8 +289,13 @@ def motion_metrics(robot_plan, world) -> dict[str, float]:
             "contacts": contacts}  # fmt: skip
 
 
-def motion_table(n_random: int, *, compare: bool = False, budget_s: float | None = None) -> None:
+def motion_table(
+    n_random: int, *, compare: bool = False, budget_s: float | None = None, keep_out: bool = True
+) -> None:
     """Print one row per pipeline plan and the totals.
+
+    ``keep_out``: the manipulation plans keep outside places out of the UR3's place keep-out
+    (``robot.place_keep_out``, as ``route --robot`` and ``demo`` do); ``False``: as before it.
 
     ``compare``: the bundled goals are also planned with a uniform margin step (clearance levels
     ``(1.0,)``, the check before the levels), in the same run. ``budget_s``: no random pair is
@@ -289,11 +304,17 @@ def motion_table(n_random: int, *, compare: bool = False, budget_s: float | None
     from polyroute.robot import MotionOptions, MotionPlanningError
 
     t_start = time.perf_counter()
-    scene, dec, plans = pipeline_plans(n_random)
-    robot = UR3(T_world_base=scene.T_world_base)
+    from polyroute.scene import load_scene
+
+    base_scene = load_scene("nist_board")
+    robot = UR3(T_world_base=base_scene.T_world_base)
+    disk = robot.place_keep_out(base_scene.T_world_board) if keep_out else None
+    scene, dec, plans = pipeline_plans(n_random, keep_out=disk)
     world = CollisionWorld(robot, board=BoardSpec.from_scene(scene),
                            fixture_pieces=dec.fixture_pieces)  # fmt: skip
     print(f"robot    : UR3, base {scene.T_world_base[:3, 3].round(3).tolist()} m (scene [robot])")
+    places = f"keep-out {disk.radius_m:.2f} m about the base axis" if disk else "no keep-out"
+    print(f"places   : {places}")
     print()
     extra = " uniform s/step |" if compare else ""
     print(f"| plan | steps | planned | s/step |{extra} shifted grasps | dev mm | hold step rad "

@@ -35,6 +35,51 @@ from polyroute.transforms import inverse, transform_points
 _ROOM_M = 0.005
 
 
+@dataclass(frozen=True)
+class KeepOut:
+    """A disk of the board plane (a vertical cylinder) where no outside place may be put.
+
+    Made from a robot's base (:meth:`around`): a top-down release too close to the base axis
+    folds the arm, and a straight transfer line towards it leaves the IK branch (see
+    ``docs/robot.md``). The manipulation stage knows no robot; this is what it is told.
+
+    Attributes:
+        centre_board_m: centre (x, y) in the board frame [m].
+        radius_m: radius [m].
+    """
+
+    centre_board_m: tuple[float, float]
+    radius_m: float
+
+    @classmethod
+    def around(cls, p_world_m: np.ndarray, radius_m: float, T_world_board: np.ndarray) -> KeepOut:
+        """The disk of ``radius_m`` about the vertical line through ``p_world_m``."""
+        p = transform_points(inverse(T_world_board), np.asarray(p_world_m, dtype=float)[None])[0]
+        return cls((float(p[0]), float(p[1])), float(radius_m))
+
+    def distance_m(self, p_board_m: np.ndarray) -> float:
+        """Horizontal distance of a board-frame point from the centre [m]."""
+        return float(np.hypot(p_board_m[0] - self.centre_board_m[0],
+                              p_board_m[1] - self.centre_board_m[1]))  # fmt: skip
+
+    def free_along(
+        self, p_board_m: np.ndarray, along: int, bounds: tuple[float, float]
+    ) -> list[float]:
+        """Values of coordinate ``along`` within ``bounds`` that put ``p_board_m`` outside the disk.
+
+        ``p_board_m`` itself if it is outside, else the two points where the line through it
+        along ``along`` leaves the disk, the one on ``p``'s side of the centre first; only those
+        within ``bounds``. Empty: that stretch of the line lies in the disk.
+        """
+        if self.distance_m(p_board_m) >= self.radius_m:
+            return [float(p_board_m[along])]
+        c_along, c_across = self.centre_board_m[along], self.centre_board_m[1 - along]
+        half = float(np.sqrt(max(self.radius_m**2 - (p_board_m[1 - along] - c_across) ** 2, 0.0)))
+        side = 1.0 if p_board_m[along] >= c_along else -1.0
+        ts = [c_along + side * half, c_along - side * half]
+        return [t for t in ts if bounds[0] <= t <= bounds[1]]
+
+
 @dataclass(frozen=True, eq=False)
 class SpatialGraph:
     """Vertices ``-1 .. n-1`` (cells in decomposition order), edges with portals.
@@ -120,24 +165,40 @@ class SpatialGraph:
         """Every two consecutive vertices of ``sequence`` are adjacent."""
         return all(self.has_edge(a, b) for a, b in zip(sequence, sequence[1:], strict=False))
 
-    def outside_point(self, near_m: np.ndarray | None = None) -> np.ndarray:
-        """A world point just outside the side wall of the work volume (nearest ``near_m``)."""
+    def outside_point(
+        self, near_m: np.ndarray | None = None, *, keep_out: KeepOut | None = None
+    ) -> np.ndarray:
+        """A world point just outside the side wall of the work volume (nearest ``near_m``).
+
+        The point is ``near_m`` projected onto the line 2% of the volume's size beyond its nearest
+        side wall. With ``keep_out`` (a robot base's disk, see :class:`KeepOut`), a point inside
+        the disk slides along that wall line out of it, away from the disk's centre (towards it
+        only when the wall ends first); when the wall has no room outside the disk, the next
+        nearest wall is tried; when none has, the wall line end farthest from the centre is
+        taken. Without ``keep_out`` nothing moves.
+        """
         lo, hi = self.work_bounds_board
         centre = (lo + hi) / 2
         p = centre if near_m is None else transform_points(inverse(self.T_world_board), near_m)
         p = np.array(p, dtype=float).reshape(3)
-        gaps = np.array([p[0] - lo[0], hi[0] - p[0], p[1] - lo[1], hi[1] - p[1]])
-        side = int(np.argmin(gaps))
-        margin = 0.02 * float(max(hi[0] - lo[0], hi[1] - lo[1]))
-        axis, value = [
-            (0, lo[0] - margin),
-            (0, hi[0] + margin),
-            (1, lo[1] - margin),
-            (1, hi[1] + margin),
-        ][side]
-        p[axis] = value
         p[2] = min(max(p[2], lo[2]), hi[2])
-        return transform_points(self.T_world_board, p[None])[0]
+        gaps = np.array([p[0] - lo[0], hi[0] - p[0], p[1] - lo[1], hi[1] - p[1]])
+        margin = 0.02 * float(max(hi[0] - lo[0], hi[1] - lo[1]))
+        walls = [(0, lo[0] - margin), (0, hi[0] + margin), (1, lo[1] - margin), (1, hi[1] + margin)]
+        order = np.argsort(gaps, kind="stable") if keep_out is not None else [np.argmin(gaps)]
+        ends = []
+        for side in order:
+            axis, value = walls[side]
+            q = _with(p, axis, value)
+            if keep_out is None:
+                return transform_points(self.T_world_board, q[None])[0]
+            along = 1 - axis
+            free = keep_out.free_along(q, along, (lo[along], hi[along]))
+            if free:
+                return transform_points(self.T_world_board, _with(q, along, free[0])[None])[0]
+            ends += [_with(q, along, lo[along]), _with(q, along, hi[along])]
+        far = max(ends, key=keep_out.distance_m)  # type: ignore[union-attr]  # keep_out is set
+        return transform_points(self.T_world_board, far[None])[0]
 
     def representative_point(self, vertex: int, *, height_m: float = 0.0) -> np.ndarray:
         """A world point to place a cable in ``vertex``.
@@ -297,3 +358,9 @@ def build_graph(
         work_bounds_board=scene.work_bounds_board,
         cells_hold_fixtures=hold_fixtures,
     )
+
+
+def _with(p: np.ndarray, axis: int, value: float) -> np.ndarray:
+    q = p.copy()
+    q[axis] = value
+    return q

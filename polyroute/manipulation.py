@@ -23,7 +23,7 @@ import numpy as np
 
 from polyroute.encoding import Configuration, EncodeOptions, encode
 from polyroute.errors import EncodingError, ManipulationError, PolyrouteError
-from polyroute.graph import SpatialGraph
+from polyroute.graph import KeepOut, SpatialGraph
 from polyroute.moves import (
     CablePoint,
     MoveMemory,
@@ -166,6 +166,7 @@ def manipulation_plan(
     max_moves: int | None = None,
     cable_height_m: float = 0.003,
     encode_options: EncodeOptions | None = None,
+    keep_out: KeepOut | None = None,
 ) -> ManipulationPlan:
     """The moves that take the current cable to the goal of ``edit_plan``, as steps.
 
@@ -182,6 +183,9 @@ def manipulation_plan(
         max_moves: stop after this many moves (``None``: :data:`DEFAULT_MAX_MOVES`).
         cable_height_m: height of the cable's centre line above a cell floor [m].
         encode_options: options used when points must be encoded here.
+        keep_out: the robot base's disk no outside place may fall in (e.g.
+            ``robot.place_keep_out(graph.T_world_board)``); ``None``: no robot is known and
+            outside places are just beyond the nearest side wall.
 
     Raises:
         ManipulationError: the plan does not belong to these configurations, or ``max_moves``
@@ -201,7 +205,7 @@ def manipulation_plan(
     if simulator is not None:  # the cable as the simulator lays it (settled)
         simulator.reset(current.samples_m)
         start = _encoded(simulator, graph, encode_options)
-    run = _Run(edit_plan, graph, goal, simulator, cable_height_m, encode_options)
+    run = _Run(edit_plan, graph, goal, simulator, cable_height_m, encode_options, keep_out)
     stopped = run.go(start, limit)
     return ManipulationPlan(
         edit_plan=edit_plan,
@@ -226,8 +230,10 @@ class _Run:
         simulator: Any | None,
         height_m: float,
         encode_options: EncodeOptions | None,
+        keep_out: KeepOut | None = None,
     ) -> None:
         self.edit_plan, self.graph, self.goal, self.sim = edit_plan, graph, goal, simulator
+        self.keep_out = keep_out
         self.height_m, self.encode_options = height_m, encode_options
         self.hold = False
         given = edit_plan.goal[::-1] if edit_plan.reversed else edit_plan.goal
@@ -257,6 +263,7 @@ class _Run:
                 goal=self.goal,
                 memory=self.memory,
                 cable_height_m=self.height_m,
+                keep_out=self.keep_out,
             )
             if choice is None:
                 return f"no move lowers the distance {plan.cost}"

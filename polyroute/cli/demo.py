@@ -28,6 +28,7 @@ from polyroute.cli.route import (
     plan_robot,
     plan_summary,
     robot_document,
+    robot_keep_out,
     step_rows,
 )
 from polyroute.encoding import Configuration, encode, read_cable
@@ -160,13 +161,15 @@ def run(args: argparse.Namespace) -> int:
         importlib.import_module("polyroute.routing.compiled")
         load_s = time.perf_counter() - t_load
         progress("routing kernels", 1.0)
+        keep_out = None if args.no_robot else robot_keep_out(loaded)
         progress("planning: moves on the kinematic engine", 0.0)
         t_plan = time.perf_counter()
         current, goal = cables.current, cables.goal
         edit = plan_route(current, goal, graph=g)
         plan = manipulation_plan(
-            edit, g, current_points=current, goal_points=goal, simulator=simulator
-        )
+            edit, g, current_points=current, goal_points=goal, simulator=simulator,
+            keep_out=keep_out,
+        )  # fmt: skip
         plan_ms = (time.perf_counter() - t_plan) * 1e3
         progress("planning", 1.0)
         if not args.no_robot and plan.steps:

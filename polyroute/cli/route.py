@@ -208,6 +208,15 @@ def format_robot(robot_plan: Any) -> str:
     return "\n".join(lines)
 
 
+def robot_keep_out(loaded: LoadedScene) -> Any:
+    """The UR3 base's disk that outside places avoid (imports pinocchio), for the scene's base."""
+    from polyroute.graph import KeepOut
+    from polyroute.robot.model import UR3_PLACE_KEEP_OUT_M
+
+    scene = loaded.scene
+    return KeepOut.around(scene.T_world_base[:3, 3], UR3_PLACE_KEEP_OUT_M, scene.T_world_board)
+
+
 def plan_robot(
     loaded: LoadedScene, plan: ManipulationPlan, progress: ProgressCallback = no_progress
 ) -> Any:
@@ -241,6 +250,7 @@ def run(args: argparse.Namespace) -> int:
             goal_points=goal if isinstance(goal, Configuration) else None,
             simulator=simulator_for(loaded, args.engine),
             max_moves=args.max_moves,
+            keep_out=robot_keep_out(loaded) if args.robot else None,
         )
         progress("planning", 1.0)
         robot_plan = plan_robot(loaded, plan, progress) if args.robot else None

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from polyroute.encoding import Configuration
-from polyroute.graph import SpatialGraph
+from polyroute.graph import KeepOut, SpatialGraph
 from polyroute.moves.geometry import Move, realise
 from polyroute.moves.memory import MoveMemory
 from polyroute.moves.symbolic import TIER_END_INSTEAD, candidate_moves
@@ -34,10 +34,12 @@ def choose_move(
     goal: Configuration | None,
     memory: MoveMemory,
     cable_height_m: float = 0.003,
+    keep_out: KeepOut | None = None,
 ) -> Choice | None:
     """The best move of ``plan`` that ``memory`` allows on ``current``, realised; remembered.
 
     ``None`` when no move lowers the distance (``plan.cost`` is 0, or no block can be re-laid).
+    ``keep_out`` is passed to :func:`.realise` (outside places stay out of a robot base's disk).
     """
     configuration = tuple(current.vertices)
     # the moves of the plan's blocks first; the alternatives (end moves over several blocks,
@@ -51,6 +53,7 @@ def choose_move(
     chosen, variant, why = memory.choose(configuration, moves)
     memory.remember(configuration, chosen, variant)
     move = realise(
-        chosen, graph, current=current, goal=goal, variant=variant, cable_height_m=cable_height_m
-    )
+        chosen, graph, current=current, goal=goal, variant=variant,
+        cable_height_m=cable_height_m, keep_out=keep_out,
+    )  # fmt: skip
     return Choice(move, why)

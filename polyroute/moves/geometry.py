@@ -29,7 +29,7 @@ import numpy as np
 
 from polyroute.cables import portal_point
 from polyroute.encoding import Configuration
-from polyroute.graph import SpatialGraph
+from polyroute.graph import KeepOut, SpatialGraph
 from polyroute.moves.points import (
     GRIPPER_ROOM_M,
     CablePoint,
@@ -41,6 +41,7 @@ from polyroute.moves.points import (
 )
 from polyroute.moves.symbolic import End, StepPhase, SymbolicMove, SymbolicStep
 from polyroute.sequences import OUTSIDE
+from polyroute.transforms import inverse, transform_points
 
 #: Spacing of via points taken from the goal cable [m].
 VIA_SPACING_M = 0.02
@@ -104,9 +105,14 @@ def realise(
     goal: Configuration | None,
     variant: int = 0,
     cable_height_m: float = 0.003,
+    keep_out: KeepOut | None = None,
 ) -> Move:
-    """The points of ``move``'s steps on ``current`` towards ``goal`` (points or ``None``)."""
-    realiser = _Realiser(move, graph, current, goal, variant, cable_height_m)
+    """The points of ``move``'s steps on ``current`` towards ``goal`` (points or ``None``).
+
+    ``keep_out``: outside places stay out of this disk (a robot base's, see
+    :meth:`SpatialGraph.outside_point`); ``None``: no robot is known.
+    """
+    realiser = _Realiser(move, graph, current, goal, variant, cable_height_m, keep_out)
     return Move(move, tuple(realiser), variant, realiser.slack_m())
 
 
@@ -119,9 +125,10 @@ class _Realiser:
         goal: Configuration | None,
         variant: int,
         height_m: float,
+        keep_out: KeepOut | None = None,
     ) -> None:
         self.move, self.graph, self.current, self.variant = move, graph, current, variant
-        self.height_m = height_m
+        self.height_m, self.keep_out = height_m, keep_out
         self.grasp = Graspable(current, graph)
         self.places = GoalPlaces(graph, goal, move.reversed)
         self.points = goal is not None and len(self.places.spans) == len(move.goal)
@@ -161,6 +168,7 @@ class _Realiser:
                 place, via = self._end_place(step, offset, last)
                 if step.phase != "restore":
                     via = (*self._retrace(step, pick.sample), *via)
+        place = self._kept_out(place)
         via = _simplified(pick.position_m, via, place.position_m)
         return MoveStep(
             step.phase, pick, pick_end, place, via, holds, step.result, step.distance, tunnel
@@ -367,6 +375,18 @@ class _Realiser:
             return PlacePoint(self.graph.outside_point(near), None, OUTSIDE, "outside")
         point = self.graph.representative_point(vertex, height_m=self.height_m)
         return PlacePoint(point, None, vertex, "cell")
+
+    def _kept_out(self, place: PlacePoint) -> PlacePoint:
+        """An outside place in the keep-out disk moved along its wall out of it (else as is)."""
+        keep_out = self.keep_out
+        if keep_out is None or place.vertex != OUTSIDE:
+            return place
+        graph = self.graph
+        p_board = transform_points(inverse(graph.T_world_board), place.position_m[None])[0]
+        if keep_out.distance_m(p_board) >= keep_out.radius_m:
+            return place
+        point = graph.outside_point(place.position_m, keep_out=keep_out)
+        return PlacePoint(point, place.tangent, OUTSIDE, place.source)
 
     def _cell_path(self, order: list[int], *, entry: int | None) -> list[np.ndarray]:
         """Portal and cell points through goal elements ``order`` (from ``entry``'s portal)."""
