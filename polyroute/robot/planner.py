@@ -113,10 +113,12 @@ class StepPlanner:
                     failures.append(Failure("grasp", _GRIPPER_HIT))
                     continue
                 seen: list[np.ndarray] = []
+                hard = False  # a solve with every restart failed: later seeds try only themselves
                 for j, seed in enumerate(seeds):
-                    result = self._ik(T, seed, restart_seed=self.options.ik.seed + j)
+                    result = self._ik(T, seed, restart_seed=self.options.ik.seed + j, local=hard)
                     if not result.success:
                         failures.append(self._ik_failure("grasp", T, result))
+                        hard = True
                         continue
                     q = unwrap_to(self.robot, result.q, q_prev)
                     if any(np.max(np.abs(q - s)) < 1e-3 for s in seen):
@@ -153,17 +155,47 @@ class StepPlanner:
     def _place_group(
         self, q_lift: np.ndarray, places: Sequence[np.ndarray], failures: list[Failure]
     ) -> tuple[Waypoint, ...] | None:
+        """The transfer, release and retreat of the first place candidate that works.
+
+        Cheap refusals first: the transfer line is tracked, the descent tracked from its end and
+        contact-checked (its release configuration before the whole line), and only then is the
+        transfer line contact-checked (a release that folds the arm fails every candidate; its
+        transfer lines need no check). A transfer line in contact falls back on the tilt-bounded
+        joint move, whose descent is then tracked and checked from its own end. The transfer
+        above a place does not depend on the release lift, so it is worked out once per yaw.
+        """
         T_lift = self.robot.fk(q_lift)
         order = sorted(range(len(places)), key=lambda k: (k // 2, _yaw_change(T_lift, places[k])))
+        # a lifted release of the same yaw has the same transfer: each is worked out once
+        lines: dict[bytes, JointPath | None] = {}
+        clear: dict[bytes, bool] = {}
+        tilted: dict[bytes, JointPath | None] = {}
         for k in order:
             targets = place_targets(places[k], safe_z_m=self.safe_z_m)
-            transfer = self._holding_transfer(q_lift, targets[0].T_world_tcp, failures)
+            T_transfer, T_lower = targets[0].T_world_tcp, targets[1].T_world_tcp
+            key = T_transfer.tobytes()
+            if key not in lines:
+                lines[key] = self._line(q_lift, T_transfer, "transfer", failures, holding=True,
+                                        check=False)  # fmt: skip
+            transfer, down = lines[key], None
+            if transfer is not None:
+                down = self._line(transfer.q[-1], T_lower, "lower", failures, holding=True)
+                if down is None:
+                    continue
+                if key not in clear:
+                    clear[key] = self._clear(transfer.q, "transfer", "the straight line", failures)
+                if not clear[key]:
+                    transfer = None
             if transfer is None:
-                continue
-            down = self._line(transfer.q[-1], targets[1].T_world_tcp, "lower", failures,
-                              holding=True)  # fmt: skip
-            if down is None:
-                continue
+                if key not in tilted:
+                    tilted[key] = self._tilted_transfer(q_lift, T_transfer, failures)
+                transfer = tilted[key]
+                if transfer is None:
+                    continue
+                down = self._line(transfer.q[-1], T_lower, "lower", failures, holding=True)
+                if down is None:
+                    continue
+            assert down is not None
             kind = "line" if np.isfinite(transfer.max_deviation_m) else "joint"
             return (
                 self._waypoint(targets[0], transfer, kind, holding=True),
@@ -182,7 +214,9 @@ class StepPlanner:
         failures: list[Failure],
         *,
         holding: bool,
+        check: bool = True,
     ) -> JointPath | None:
+        """The straight TCP line to ``T_goal``; ``check``: contact-checked too (else the caller)."""
         try:
             path = track_line(self.robot, q_from, T_goal, options=self.options.line)
         except PathError as exc:
@@ -191,19 +225,29 @@ class StepPlanner:
         if holding and path.max_tool_tilt_rad > self.options.max_tool_tilt_rad:
             failures.append(Failure(waypoint, _tilt_reason(path.max_tool_tilt_rad, self.options)))
             return None
-        hit = self.world.first_contact_on_path(path.q)
-        if hit is not None:
-            failures.append(Failure(waypoint, self._contact_reason("the straight line", hit)))
+        if check and not self._clear(path.q, waypoint, "the straight line", failures):
             return None
         return path
 
-    def _holding_transfer(
+    def _clear(self, q_path: np.ndarray, waypoint: str, what: str, failures: list[Failure]) -> bool:
+        """Whether ``q_path`` is contact-free; its last configuration is checked first.
+
+        A last configuration inside the margin fails the path check anyway (the walk ends
+        there), so one query refuses it instead of a walk along the whole path.
+        """
+        if self.world.within_margin(q_path[-1]):
+            hit = q_path[-1]
+        else:
+            hit = self.world.first_contact_on_path(q_path)
+        if hit is not None:
+            failures.append(Failure(waypoint, self._contact_reason(what, hit)))
+            return False
+        return True
+
+    def _tilted_transfer(
         self, q_lift: np.ndarray, T_transfer: np.ndarray, failures: list[Failure]
     ) -> JointPath | None:
-        """A straight line at the safe height, else a joint move keeping the tool down."""
-        path = self._line(q_lift, T_transfer, "transfer", failures, holding=True)
-        if path is not None:
-            return path
+        """The joint move to ``T_transfer`` (same branch), if the tool stays down and clear."""
         result = self._ik(T_transfer, q_lift, local=True)
         if not result.success:
             failures.append(self._ik_failure("transfer", T_transfer, result))
@@ -214,9 +258,7 @@ class StepPlanner:
         if tilt > self.options.max_tool_tilt_rad:
             failures.append(Failure("transfer", _tilt_reason(tilt, self.options)))
             return None
-        hit = self.world.first_contact_on_path(move.q)
-        if hit is not None:
-            failures.append(Failure("transfer", self._contact_reason("the joint move", hit)))
+        if not self._clear(move.q, "transfer", "the joint move", failures):
             return None
         return JointPath(move.q, float("nan"), tilt)
 
@@ -274,11 +316,13 @@ class StepPlanner:
         restart_seed: int | None = None,
         local: bool = False,
     ) -> IKResult:
-        """IK refusing poses within the margin; ``local``: from ``q_seed`` only (same branch)."""
+        """IK refusing poses within the margin; ``local``: from ``q_seed`` only (no restarts)."""
         self.ik_solves += 1
         ik = self.options.ik
-        if restart_seed is not None or local:
-            changes = {"seed": restart_seed} if restart_seed is not None else {"max_restarts": 0}
+        changes: dict[str, int] = {} if restart_seed is None else {"seed": restart_seed}
+        if local:
+            changes["max_restarts"] = 0
+        if changes:
             ik = dataclasses.replace(ik, **changes)
         return solve_ik(self.robot, T, q_init=q_seed, options=ik,
                         accept=lambda q: not self.world.within_margin(q))  # fmt: skip
