@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import networkx as nx
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -128,3 +129,33 @@ def test_manipulation_outside_places_avoid_the_base(nist) -> None:
         if slid >= 2:
             break
     assert slid >= 2
+
+
+@pytest.mark.slow  # about 6 s: the refused plan tries every grasp branch
+def test_the_ur3_releases_a_front_place_once_it_is_kept_out(nist) -> None:
+    """A place beside the front wall, straight in front of the base, is refused (the holding
+    transfer leaves its IK branch); moved out of the UR3's keep-out disk it is planned."""
+    pytest.importorskip("pinocchio")
+    from robot_stubs import Plan, Point, Step
+
+    from polyroute.robot import UR3, MotionPlanningError, plan_motions
+
+    scene, dec = nist.scene, nist.decomposition
+    robot = UR3(T_world_base=scene.T_world_base)
+    keep_out = robot.place_keep_out(scene.T_world_board)
+    near = transform_points(scene.T_world_board, np.array([[0.0, -0.17, 0.003]]))[0]
+    pick = Point(np.array([-0.06, -0.10, 0.003]), np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))
+    plain = nist.graph.outside_point(near)
+    kept = nist.graph.outside_point(near, keep_out=keep_out)
+    base = scene.T_world_base[:3, 3]
+    assert np.hypot(*(plain[:2] - base[:2])) < 0.11
+    assert np.hypot(*(kept[:2] - base[:2])) >= 0.19 - 1e-9
+
+    with pytest.raises(MotionPlanningError) as refused:
+        plan_motions(robot, Plan((Step("s", pick, Point(plain)),)), scene,
+                     fixture_pieces=dec.fixture_pieces)  # fmt: skip
+    assert refused.value.waypoint == "transfer"
+    plan = plan_motions(robot, Plan((Step("s", pick, Point(kept)),)), scene,
+                        fixture_pieces=dec.fixture_pieces)  # fmt: skip
+    (motion,) = plan.steps
+    np.testing.assert_allclose(motion.waypoints[-3].T_world_tcp[:2, 3], kept[:2], atol=1e-4)
