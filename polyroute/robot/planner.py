@@ -79,12 +79,11 @@ class StepPlanner:
             pick = self._pick_group(key, q_prev, failures)
             if pick is None:
                 continue
-            before = len(failures)
+            # every branch is tried: a place "unreachable along the TCP line" from one grasp
+            # branch can be reached from another (random_19 of bench_ik)
             place = self._place_group(pick[-1].q, places, failures)
             if place is not None:
                 return pick + place
-            if all("unreachable" in f.reason for f in failures[before:]):
-                break  # out of reach from this branch: out of reach from the others too
         if not failures:
             raise MotionPlanningError(name, "grasp", "no grasp candidates were given", None)
         worst = failures[0]
