@@ -339,7 +339,7 @@ def build_graph(
     graph = nx.Graph()
     graph.add_nodes_from([OUTSIDE, *range(len(cells))])
     portals: dict[tuple[int, int], Portal] = {}
-    for a, b in candidate_pairs(cells, max(tol.plane_m, tol.gap_m)):
+    for a, b in candidate_pairs(cells, max(tol.plane_m, tol.portal_gap_m)):
         portal = shared_face(a, b, faces[a], faces[b], tol, cut_by, every_piece)
         if portal is not None:
             portals[(a, b)] = portal

@@ -1,10 +1,10 @@
 """Portals: the faces two cells share, read from the cells' geometry alone.
 
 Two cells share a portal when they have opposite, coincident facet planes whose face polygons
-overlap with positive area, or nearly opposite planes at most ``Tolerances.gap_m`` apart with free
-space between them (a thin gap where a decomposition cut a sliver away) or overlapping by at most
-that much (mesh-backend cells sharing a thin slab); a cell's face on a side wall of the work
-volume is its portal to the outside. Where cells hold fixture material (the
+overlap with positive area, or nearly opposite planes at most ``Tolerances.portal_gap_m`` apart
+with no fixture material between them (a thin gap where a decomposition cut a sliver away) or
+overlapping by at most that much (mesh-backend cells sharing a thin slab); a cell's face on a
+side wall of the work volume is its portal to the outside. Where cells hold fixture material (the
 ``corners`` backend), the sections of the fixture pieces in the face's plane are taken off: a face
 through fixture material only is no portal, and the centre of a portal is a free point of it.
 """
@@ -23,9 +23,11 @@ from polyroute.scene import WorkCell
 from polyroute.sequences import OUTSIDE
 from polyroute.tolerances import Tolerances
 
-#: Faces across a thin gap may be this far from antiparallel (1 - cos; 1e-6 is 1.4 mrad): the
-#: planes of two CoACD cells on either side of a cut-away sliver are rarely exactly parallel.
-GAP_COS_TOL = 1e-6
+#: Faces across a thin gap (or overlap) may be this far from antiparallel (1 - cos; 5e-5 is
+#: 10 mrad): the planes of two CoACD cells on either side of a cut-away sliver are rarely exactly
+#: parallel (3 mrad measured between two cells 5 um into each other). It only picks the face
+#: pairs to look at: every point of the second face must lie within ``gap_m`` of the first's plane.
+GAP_COS_TOL = 5e-5
 
 
 @dataclass(frozen=True)
@@ -104,8 +106,13 @@ def _overlap_portal(
     tol: Tolerances,
     blockers: Sequence[Blocker] = (),
     gap_m: float = 0.0,
+    slab_offsets: tuple[float, float] | None = None,
 ) -> Portal | None:
-    """The shared face of two coplanar face polygons, less the fixtures cut by the plane."""
+    """The shared face of two coplanar face polygons, less the fixtures cut by the plane.
+
+    With ``slab_offsets`` (the offsets of the two planes that bound a gap or an overlap), less
+    the fixture material anywhere between those planes instead.
+    """
     basis = _plane_basis(normal)
     poly_u, poly_v = _polygon(pts_u, basis), _polygon(pts_v, basis)
     if poly_u is None or poly_v is None:
@@ -113,7 +120,10 @@ def _overlap_portal(
     shared = shapely.intersection(poly_u, poly_v)
     if shared.area <= tol.contact_area_m2:
         return None
-    sections = [_section(b, normal, offset, basis, tol.plane_m) for b in blockers]
+    if slab_offsets is None:
+        sections = [_section(b, normal, offset, basis, tol.plane_m) for b in blockers]
+    else:
+        sections = [_slab_section(b, normal, *slab_offsets, basis, tol.plane_m) for b in blockers]
     sections = [p for p in sections if p is not None and p.intersects(shared)]
     if sections:
         shared = shared.difference(shapely.union_all(sections))
@@ -163,6 +173,37 @@ def _section(
     return _polygon(points, basis)
 
 
+def _slab_section(
+    blocker: Blocker,
+    normal: np.ndarray,
+    offset_a: float,
+    offset_b: float,
+    basis: np.ndarray,
+    tol_m: float,
+) -> Polygon | None:
+    """The shadow, in plane coordinates, of a convex piece's part between two parallel planes.
+
+    The planes are ``normal . p + offset = 0`` for both offsets. The part's vertices are the
+    piece's vertices between the planes and its sections by them, so the shadow is their hull.
+    ``None`` when the piece misses the slab or only touches it (within ``tol_m``); a slab
+    thinner than ``2 tol_m`` is its middle plane.
+    """
+    lo, hi = sorted((-offset_a, -offset_b))  # the slab: lo <= normal . p <= hi
+    lo, hi = lo + tol_m, hi - tol_m
+    if lo > hi:
+        return _section(blocker, normal, -(lo + hi) / 2, basis, tol_m)
+    side = blocker.vertices_m @ normal
+    if side.max() <= lo or side.min() >= hi:
+        return None
+    points = [blocker.vertices_m[(side >= lo) & (side <= hi)]]
+    for level in (lo, hi):
+        section = _section(blocker, normal, -level, basis, 0.0)
+        if section is not None:
+            points.append(np.asarray(section.exterior.coords) @ basis + level * normal)
+    inside = np.vstack(points)
+    return _polygon(inside, basis) if len(inside) >= 3 else None
+
+
 def shared_face(
     a: int,
     b: int,
@@ -175,8 +216,8 @@ def shared_face(
     """The largest portal between cells ``a`` and ``b`` over their opposite faces.
 
     Faces on one plane (within ``tol.plane_m``) are cut by ``cut_by``; faces with a thin gap
-    between them (up to ``tol.gap_m``) by ``gap_cut_by`` in the gap's middle plane, so that a gap
-    through fixture material (a thin wall) is no portal.
+    between them (up to ``tol.portal_gap_m``) lose the shadow of whatever part of ``gap_cut_by``
+    lies between them, so that a gap through fixture material (a thin wall) is no portal.
     """
     best: Portal | None = None
     for fa in faces_a:
@@ -190,10 +231,12 @@ def shared_face(
                 # nearly parallel: b's face lies beyond a's (a thin gap) or inside a (the two
                 # cells overlap in a thin slab, as mesh backends leave them), by at most gap_m
                 beyond_m = fb.points @ fa.normal + fa.offset
-                if beyond_m.min() < -tol.gap_m or beyond_m.max() > tol.gap_m:
+                if beyond_m.min() < -tol.portal_gap_m or beyond_m.max() > tol.portal_gap_m:
                     continue
                 gap_m = max(float(beyond_m.max()), 0.0)
                 offset -= float(beyond_m.mean()) / 2  # the gap's (or the slab's) middle plane
+                # what lies between the faces blocks: any fixture material in the slab
+                slab = (min(float(beyond_m.min()), 0.0), max(float(beyond_m.max()), 0.0))
             portal = _overlap_portal(
                 a,
                 b,
@@ -204,6 +247,7 @@ def shared_face(
                 tol,
                 cut_by if coincident else gap_cut_by,
                 gap_m,
+                None if coincident else (fa.offset - slab[1], fa.offset - slab[0]),
             )
             if portal is not None and (best is None or portal.area_m2 > best.area_m2):
                 best = portal

@@ -114,7 +114,7 @@ def test_graph_is_connected_and_reaches_the_outside(corpus, name):
             # vertices are found within that tolerance of each face, within a few of it; a
             # portal across a thin gap lies in its middle, half the gap from either cell)
             bound_m = TOL.plane_m * (1 if portal.area_m2 >= 1e-6 else 5) + portal.gap_m / 2
-            assert portal.gap_m <= TOL.gap_m
+            assert portal.gap_m <= TOL.portal_gap_m
             for w in (u, v):
                 assert g.cells[w].signed_distance_bound(portal.centre_m[None])[0] <= bound_m
         if g.cells_hold_fixtures:  # portals are cut to free space: a cable can pass there

@@ -33,16 +33,17 @@ def _graph(cells: list[ConvexCell], pieces: tuple = ()) -> object:
 
 
 @settings(max_examples=40, deadline=None)
-@given(gap_m=st.floats(-5e-4, 5e-4), tilt_m=st.floats(-2e-5, 2e-5))
+@given(gap_m=st.floats(-3e-3, 3e-3), tilt_m=st.floats(-1e-4, 1e-4))
 def test_cells_a_thin_free_gap_apart_or_overlapping_are_adjacent(gap_m: float, tilt_m: float):
-    """Against the plain rule: adjacent exactly when the right cell's face lies within ``gap_m``
-    of the left cell's, beyond it (a gap) or inside it (a thin overlap, as CoACD leaves them)."""
+    """Against the plain rule: adjacent exactly when the right cell's face lies within
+    ``portal_gap_m`` of the left cell's, beyond it (a gap) or inside it (a thin overlap, as
+    CoACD leaves them), the faces up to 5 mrad from opposite."""
     left = _box([-0.02, -0.01, 0.0], [0.0, 0.01, 0.02], tilt=tilt_m)
     right = _box([gap_m + max(tilt_m, 0.0), -0.01, 0.0], [0.02, 0.01, 0.02])
     nearest_m, widest_m = gap_m, gap_m + abs(tilt_m)  # of the right face from the left one
     graph = _graph([left, right])
-    expected = -TOL.gap_m <= nearest_m and widest_m <= TOL.gap_m
-    if min(abs(widest_m - TOL.gap_m), abs(nearest_m + TOL.gap_m)) < 1e-7:
+    expected = -TOL.portal_gap_m <= nearest_m and widest_m <= TOL.portal_gap_m
+    if min(abs(widest_m - TOL.portal_gap_m), abs(nearest_m + TOL.portal_gap_m)) < 1e-7:
         return  # on the boundary, rounding decides
     assert graph.has_edge(0, 1) == expected, (gap_m, tilt_m)
 
@@ -76,3 +77,42 @@ def test_a_thin_wall_in_the_gap_is_no_portal() -> None:
     sheet = _box([1e-5, -0.02, 0.0], [7e-5, 0.02, 0.03])
     assert _graph([left, right]).has_edge(0, 1)
     assert not _graph([left, right], (("sheet", sheet),)).has_edge(0, 1)
+
+
+@pytest.mark.parametrize("sheet_x_m", [(2e-5, 2e-4), (6e-4, 7.9e-4), (0.0, 8e-4)])
+def test_fixture_material_anywhere_between_the_faces_blocks_the_portal(sheet_x_m) -> None:
+    """A 0.8 mm gap (a cut-away sliver); a sheet hugging either face, or filling the gap, parts
+    the two cells, though it misses the gap's middle plane."""
+    left = _box([-0.02, -0.01, 0.0], [0.0, 0.01, 0.02])
+    right = _box([8e-4, -0.01, 0.0], [0.02, 0.01, 0.02])
+    sheet = _box([sheet_x_m[0], -0.02, 0.0], [sheet_x_m[1], 0.02, 0.03])
+    assert _graph([left, right]).portal(0, 1).gap_m == pytest.approx(8e-4)
+    assert not _graph([left, right], (("sheet", sheet),)).has_edge(0, 1)
+
+
+def test_a_post_in_the_gap_leaves_the_portal_round_it() -> None:
+    """Fixture material in part of the gap cuts its shadow out of the portal, no more."""
+    left = _box([-0.02, -0.01, 0.0], [0.0, 0.01, 0.02])
+    right = _box([8e-4, -0.01, 0.0], [0.02, 0.01, 0.02])
+    post = _box([1e-4, -0.002, 0.0], [3e-4, 0.002, 0.03])
+    portal = _graph([left, right], (("post", post),)).portal(0, 1)
+    assert portal.area_m2 == pytest.approx(0.02 * 0.02 - 0.004 * 0.02, rel=1e-6)
+
+
+def test_a_cable_crossing_a_corner_gap_walks_through_a_cell_beside_it() -> None:
+    """Four cells round a point, each 50 um off it (the gaps a mesh backend leaves where it cut
+    slivers away): the two diagonal ones share no face, and a cable from one to the other
+    crosses where no cell is. It takes a cell beside the gap instead of being refused."""
+    from polyroute.encoding import encode
+
+    g = 5e-5
+    south_west = _box([-0.02, -0.02, 0.0], [0.0, 0.0, 0.02])
+    north_east = _box([g, g, 0.0], [0.02, 0.02, 0.02])
+    south_east = _box([g, -0.02, 0.0], [0.02, 0.0, 0.02])
+    north_west = _box([-0.02, g, 0.0], [0.0, 0.02, 0.02])
+    graph = _graph([south_west, north_east, south_east, north_west])
+    assert not graph.has_edge(0, 1) and graph.has_edge(0, 2) and graph.has_edge(2, 1)
+    lift = SCENE.T_world_board[:3, 3] + [0.0, 0.0, 0.0]
+    cable = np.array([[-0.005, -0.005, 0.003], [0.005 + g, 0.005 + g, 0.003]]) + lift
+    walk = encode(cable, graph).vertices
+    assert walk[0] == 0 and walk[-1] == 1 and len(walk) == 3 and walk[1] in (2, 3), walk
