@@ -2,9 +2,10 @@
 
 Where two consecutive samples lie in cells that are not adjacent, the segment between them is
 cut (:data:`REFINE_SPLIT` parts a round, all such segments in one location call) until every
-step is adjacent; a crossing exactly through an edge or a corner takes the shortest walk through
-the cells touching that point, and a jump across a fixture is an
-:class:`~polyroute.errors.EncodingError` that names the fixture, or the cause and both points.
+step is adjacent; a crossing exactly through an edge or a corner (or through a thin gap between
+cells, clear of fixtures) takes the shortest walk through the cells near that point, and a jump
+across a fixture is an :class:`~polyroute.errors.EncodingError` that names the fixture, or the
+cause and both points.
 """
 
 from __future__ import annotations
@@ -169,22 +170,33 @@ def _bridge_corner(
     ]
 
 
+#: Radii [m] round a crossing point within which cells are taken, smallest first: an edge or a
+#: corner shared by several cells (10 um), then a gap between cells where a mesh backend cut a
+#: sliver away (up to the 1 mm minimum cell width), tried only where no fixture comes within
+#: three times the radius, so the walk found stays in free space round the point.
+CORNER_RADII_M = (1e-5, 1e-4, 1e-3)
+
+
 def _corner_path(
     p: np.ndarray, q: np.ndarray, a: int, b: int, graph: SpatialGraph, locator: CellLocator
 ) -> list[int] | None:
-    """Cells between ``a`` and ``b`` where the cable passes exactly through an edge or corner.
+    """Cells between ``a`` and ``b`` where the cable passes through an edge, corner or thin gap.
 
-    The shortest walk through the cells touching that point.
+    The shortest walk through the cells near that point, within the smallest radius of
+    :data:`CORNER_RADII_M` that connects them.
     """
     import networkx as nx
 
     point = 0.5 * (p + q)
-    near = set(locator.cells_near(point, radius_m=1e-5)) | {a, b}
-    if OUTSIDE in (a, b):
-        near.add(OUTSIDE)
-    sub = graph.graph.subgraph(near)
-    try:
-        path = nx.shortest_path(sub, a, b)
-    except (nx.NetworkXNoPath, nx.NodeNotFound):
-        return None
-    return [int(v) for v in path[1:-1]]
+    for k, radius_m in enumerate(CORNER_RADII_M):
+        if k and locator.fixture_near(point, radius_m=3 * radius_m) is not None:
+            return None
+        near = set(locator.cells_near(point, radius_m=radius_m)) | {a, b}
+        if OUTSIDE in (a, b):
+            near.add(OUTSIDE)
+        try:
+            path = nx.shortest_path(graph.graph.subgraph(near), a, b)
+        except (nx.NetworkXNoPath, nx.NodeNotFound):
+            continue
+        return [int(v) for v in path[1:-1]]
+    return None
