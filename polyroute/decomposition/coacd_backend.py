@@ -49,7 +49,7 @@ from polyroute.progress import ProgressCallback, no_progress
 from polyroute.scene import WorkCell
 from polyroute.tolerances import TOL
 
-VERSION = "3"
+VERSION = "4"
 
 
 @dataclass(frozen=True)

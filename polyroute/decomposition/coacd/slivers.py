@@ -6,7 +6,9 @@ their free volumes by at most ``tol_m3``. Otherwise each neighbour ``N`` takes t
 ``T`` inside the planes of ``N`` that cross ``T`` (the part of ``T`` right against ``N``: a
 wedge on a slab top goes into the cell above it) when that keeps ``N`` convex; the rest of
 ``T`` is cut into convex pieces along those planes and tried again. What no neighbour can take
-is dropped: a gap thinner than the minimum, whose volume is reported.
+joins another sliver whose hull with it is convex (thin slabs side by side), which stays a cell
+once wide enough; what is left is dropped: a gap thinner than the minimum, whose volume is
+reported.
 """
 
 from __future__ import annotations
@@ -28,8 +30,9 @@ def absorb_slivers(
 
     Returns:
         The records left (none thinner than ``min_width_m``) and a report: ``thin_cells``
-        (before), ``slivers_merged``, ``sliver_parts_absorbed``, ``slivers_dropped_thin``,
-        ``dropped_thin_gaps_m3`` and ``sliver_slack_m3`` (total hull growth of the merges).
+        (before), ``slivers_merged``, ``sliver_parts_absorbed``, ``slivers_joined`` (slivers
+        joined with another), ``slivers_dropped_thin``, ``dropped_thin_gaps_m3`` and
+        ``sliver_slack_m3`` (total hull growth of the merges).
     """
     cells = [(np.asarray(p, dtype=float), float(v), bool(t)) for p, v, t in records]
     alive = [True] * len(cells)
@@ -39,6 +42,7 @@ def absorb_slivers(
         "slivers_merged": 0,
         "sliver_parts_absorbed": 0,
         "slivers_dropped_thin": 0,
+        "slivers_joined": 0,
         "dropped_thin_gaps_m3": 0.0,
         "sliver_slack_m3": 0.0,
     }
@@ -62,8 +66,17 @@ def absorb_slivers(
             continue
         absorbed = _absorb_part(sliver, neighbours, cells, tol_m3, min_width_m)
         if absorbed is None:
-            report["slivers_dropped_thin"] += 1
-            report["dropped_thin_gaps_m3"] += sliver[1]
+            joined = _join_slivers(sliver, pending, tol_m3)
+            if joined is None:
+                report["slivers_dropped_thin"] += 1
+                report["dropped_thin_gaps_m3"] += sliver[1]
+            elif polytopes.width_m(joined[0]) >= min_width_m:
+                cells.append(joined)  # side by side, the slivers make a cell wide enough
+                alive.append(True)
+                report["slivers_joined"] += 1
+            else:
+                pending.append(joined)
+                report["slivers_joined"] += 1
             continue
         k, merged, slack, rest, neighbour_rest = absorbed
         cells[k] = merged
@@ -89,6 +102,36 @@ def _touching(
         for k, (p, _, t) in enumerate(cells)
         if alive[k] and t == tunnel and np.all(p.min(axis=0) <= hi) and np.all(lo <= p.max(axis=0))
     ]
+
+
+def _join_slivers(sliver: Record, pending: list[Record], tol_m3: float) -> Record | None:
+    """``sliver`` joined with the pending sliver it grows least with (taken out of ``pending``).
+
+    Candidates have the same tunnel flag and touching bounds, and the hull of the two may exceed
+    their free volumes by at most ``tol_m3``; ``None`` when there is none. Thin slabs that CoACD
+    cut side by side, each too thin to keep, make one that may be wide enough; dropped one by
+    one they would leave a gap wider than any portal spans.
+    """
+    lo, hi = sliver[0].min(axis=0) - 1e-7, sliver[0].max(axis=0) + 1e-7
+    best = None
+    for i, (points, free_m3, tunnel) in enumerate(pending):
+        if (
+            tunnel != sliver[2]
+            or np.any(points.min(axis=0) > hi)
+            or np.any(lo > points.max(axis=0))
+        ):
+            continue
+        built = polytopes.hull(np.vstack([points, sliver[0]]))
+        if built is None:
+            continue
+        slack = built[2] - free_m3 - sliver[1]
+        if slack <= tol_m3 and (best is None or slack < best[1]):
+            best = (i, slack, built[0], free_m3)
+    if best is None:
+        return None
+    i, _, points, free_m3 = best
+    del pending[i]
+    return points, free_m3 + sliver[1], sliver[2]
 
 
 def _merge_whole(
