@@ -394,7 +394,11 @@ def test_a_cable_with_a_small_loop_round_a_free_junction_point_encodes_the_same(
             continue
         head = cable_through_walk(g, walk[: k + 1]) if k else start[None]
         tail = cable_through_walk(g, walk[k:])[1:]
-        if encode(np.vstack([head, tail]), g, options=options).vertices != walk:
+        try:
+            plain = encode(np.vstack([head, tail]), g, options=options).vertices
+        except EncodingError:
+            continue  # laid at one height, the cable cuts through a leaning loop
+        if plain != walk:
             continue  # a straight piece of the cable cut across another cell
         looped = encode(np.vstack([head, loop[1:], tail]), g, options=options)
         assert looped.vertices == walk
