@@ -79,9 +79,9 @@ def test_outside_point_respects_the_keep_out(size, board, base, radius_m, near) 
     if keep_out.distance_m(plain_b) >= radius_m:
         np.testing.assert_allclose(placed, plain, atol=1e-12)
     margin = 0.02 * float(max(hi[0] - lo[0], hi[1] - lo[1]))
-    corners = [
-        (x, y) for x in (lo[0] - margin, hi[0] + margin) for y in (lo[1] - margin, hi[1] + margin)
-    ]
+    # the ends of the four wall lines (each runs along its wall, from one side wall to the other)
+    corners = [(x, y) for x in (lo[0] - margin, hi[0] + margin) for y in (lo[1], hi[1])]
+    corners += [(x, y) for x in (lo[0], hi[0]) for y in (lo[1] - margin, hi[1] + margin)]
     farthest = max(keep_out.distance_m(np.array(c)) for c in corners)
     if farthest > radius_m + 1e-6:  # some place beside the walls is out of the disk
         assert keep_out.distance_m(placed_b) >= radius_m - 1e-9
@@ -107,8 +107,8 @@ def test_a_front_place_slides_along_the_wall_away_from_the_base() -> None:
 
 
 def test_manipulation_outside_places_avoid_the_base(nist) -> None:
-    """Kinematic plans of random pairs on nist_board: no outside place in the base's disk, and
-    some were moved onto its edge (they would have been inside)."""
+    """Kinematic plans of random pairs on nist_board: outside places in the base's disk are moved
+    onto its edge (some were); a retry after a missed move keeps the plan's place."""
     scene, graph = nist.scene, nist.graph
     keep_out = KeepOut.around(scene.T_world_base[:3, 3], 0.15, scene.T_world_board)
     base = scene.T_world_base[:3, 3]
@@ -124,8 +124,7 @@ def test_manipulation_outside_places_avoid_the_base(nist) -> None:
         for step in plan.steps:
             if step.place.vertex == OUTSIDE:
                 r = float(np.hypot(*(step.place.position_m[:2] - base[:2])))
-                assert r >= 0.15 - 1e-9
-                slid += bool(r < 0.15 + 1e-9)
+                slid += bool(abs(r - 0.15) < 1e-9)
         if slid >= 2:
             break
     assert slid >= 2
@@ -159,3 +158,66 @@ def test_the_ur3_releases_a_front_place_once_it_is_kept_out(nist) -> None:
                         fixture_pieces=dec.fixture_pieces)  # fmt: skip
     (motion,) = plan.steps
     np.testing.assert_allclose(motion.waypoints[-3].T_world_tcp[:2, 3], kept[:2], atol=1e-4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    cell_index=st.integers(0, 10_000),
+    offset=st.tuples(st.floats(-0.08, 0.08), st.floats(-0.08, 0.08)),
+    radius_m=st.floats(0.02, 0.25),
+)
+def test_a_kept_out_place_keeps_the_cell_behind_it(nist, cell_index, offset, radius_m) -> None:
+    """Against the definition: the place found is out of the disk with the same cell just inside
+    the wall; ``None`` only when no point of the wall line (2 mm apart) out of the disk has it."""
+    from polyroute.locate import locator_for
+    from polyroute.moves.outside import INSIDE_M, WALL_STEP_M, kept_out_place
+
+    graph = nist.graph
+    border = sorted(v for v in graph.neighbors(OUTSIDE))
+    cell = border[cell_index % len(border)]
+    place = graph.outside_point(graph.portal(OUTSIDE, cell).centre_m)
+    to_board = inverse(graph.T_world_board)
+    p = transform_points(to_board, place[None])[0]
+    keep_out = KeepOut((float(p[0] + offset[0]), float(p[1] + offset[1])), radius_m)
+    lo, hi = graph.work_bounds_board
+
+    def behind(points_board: np.ndarray) -> np.ndarray:
+        inside = points_board.copy()
+        inside[:, :2] = np.clip(inside[:, :2], lo[:2] + INSIDE_M, hi[:2] - INSIDE_M)
+        return locator_for(graph).locate(transform_points(graph.T_world_board, inside))
+
+    found = kept_out_place(graph, place, keep_out)
+    wanted = behind(p[None])[0]
+    if found is not None:
+        q = transform_points(to_board, found[None])[0]
+        assert keep_out.distance_m(q) >= keep_out.radius_m - 1e-12
+        assert behind(q[None])[0] == wanted
+        return
+    axis = 0 if (p[0] < lo[0] or p[0] > hi[0]) else 1
+    along = 1 - axis
+    line = np.repeat(p[None], 1 + int((hi[along] - lo[along]) / WALL_STEP_M), axis=0)
+    line[:, along] = lo[along] + WALL_STEP_M * np.arange(len(line))
+    out = np.array([keep_out.distance_m(q) >= keep_out.radius_m for q in line])
+    assert not np.any(out & (behind(line) == wanted))
+
+
+def test_plans_kept_out_of_the_base_reach_the_goal_as_often(nist) -> None:
+    """Outcome, not geometry: on random pairs, the kinematic plans with the UR3's keep-out disk
+    reach the goal whenever the plans without it do (a slide along the wall that needs more
+    cable than the move has to spare is not taken)."""
+    scene, graph = nist.scene, nist.graph
+    keep_out = KeepOut.around(scene.T_world_base[:3, 3], 0.19, scene.T_world_board)
+    rng = np.random.default_rng(3)
+    for _ in range(15):
+        sim = make_simulator(scene, graph.fixture_pieces, engine="kinematic")
+        a = random_cable(graph, sim, length_m=scene.cable_length_m, rng=rng)
+        b = random_cable(graph, sim, length_m=scene.cable_length_m, rng=rng)
+        reached = []
+        for disk in (None, keep_out):
+            sim = make_simulator(scene, graph.fixture_pieces, engine="kinematic")
+            sim.reset(a.points_m)
+            edit = plan_route(a.configuration, b.configuration, graph=graph)
+            plan = manipulation_plan(edit, graph, current_points=a.points_m, goal_points=b.points_m,
+                                     simulator=sim, keep_out=disk)  # fmt: skip
+            reached.append(plan.reached_goal)
+        assert reached[1] or not reached[0]

@@ -30,6 +30,7 @@ import numpy as np
 from polyroute.cables import portal_point
 from polyroute.encoding import Configuration
 from polyroute.graph import KeepOut, SpatialGraph
+from polyroute.moves.outside import kept_out_place
 from polyroute.moves.points import (
     GRIPPER_ROOM_M,
     CablePoint,
@@ -377,7 +378,10 @@ class _Realiser:
         return PlacePoint(point, None, vertex, "cell")
 
     def _kept_out(self, place: PlacePoint) -> PlacePoint:
-        """An outside place in the keep-out disk moved along its wall out of it (else as is)."""
+        """An outside place in the keep-out disk moved out of it beside the same cell, or as is.
+
+        See :func:`polyroute.moves.outside.kept_out_place`.
+        """
         keep_out = self.keep_out
         if keep_out is None or place.vertex != OUTSIDE:
             return place
@@ -385,7 +389,13 @@ class _Realiser:
         p_board = transform_points(inverse(graph.T_world_board), place.position_m[None])[0]
         if keep_out.distance_m(p_board) >= keep_out.radius_m:
             return place
-        point = graph.outside_point(place.position_m, keep_out=keep_out)
+        if self.variant:
+            # a retry after a miss: a slide along the wall can need more cable than the move
+            # has to spare and pull the rest of it along; the place the plan meant is kept
+            return place
+        point = kept_out_place(graph, place.position_m, keep_out)
+        if point is None:
+            return place  # no place out of the disk beside that cell: the robot stage says so
         return PlacePoint(point, place.tangent, OUTSIDE, place.source)
 
     def _cell_path(self, order: list[int], *, entry: int | None) -> list[np.ndarray]:
