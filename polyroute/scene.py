@@ -85,7 +85,9 @@ class WorkCell:
     work_height_m: float
     fixtures: tuple[Fixture, ...]
     T_world_board: np.ndarray = field(default_factory=lambda: np.eye(4))
-    T_world_base: np.ndarray = field(default_factory=lambda: pose_matrix((0.0, -0.30, 0.0)))
+    T_world_base: np.ndarray = field(
+        default_factory=lambda: pose_matrix((0.0, -0.30, 0.0), (0.0, 0.0, np.pi / 2))
+    )
     cable_radius_m: float = 0.003
     cable_length_m: float = 0.4
     source: Path | None = None

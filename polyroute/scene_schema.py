@@ -73,7 +73,8 @@ _TABLES: dict[str, dict[str, tuple[str, Any]]] = {
     "work_volume": {"height_m": ("length", 0.1)},
     "robot": {
         "base_position_m": ("position", (0.0, -0.30, 0.0)),
-        "base_rpy_rad": ("rpy", (0.0, 0.0, 0.0)),
+        # facing the board (+y), as polyroute.robot.DEFAULT_T_WORLD_BASE
+        "base_rpy_rad": ("rpy", (0.0, 0.0, math.pi / 2)),
     },
     "cable": {"radius_m": ("length", 0.003), "length_m": ("length", 0.4)},
 }

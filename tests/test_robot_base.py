@@ -46,6 +46,15 @@ def test_bundled_scene_base_is_the_documented_default() -> None:
     np.testing.assert_allclose(scene.T_world_base, DEFAULT_T_WORLD_BASE, atol=1e-12)
 
 
+def test_a_scene_without_a_robot_table_gets_the_documented_default() -> None:
+    from polyroute.scene import WorkCell, scene_from_dict
+
+    scene = scene_from_dict({"board": {"size_m": [0.3, 0.3]}})
+    np.testing.assert_allclose(scene.T_world_base, DEFAULT_T_WORLD_BASE, atol=1e-12)
+    bare = WorkCell.__dataclass_fields__["T_world_base"].default_factory()  # type: ignore[misc]
+    np.testing.assert_allclose(bare, DEFAULT_T_WORLD_BASE, atol=1e-12)
+
+
 def test_route_demo_view_use_the_scene_base(recorded: dict, tmp_path: Path) -> None:
     truth = load_scene("nist_board").T_world_base
     args = ["route", "nist_board", str(CABLES / "current.csv"), str(CABLES / "goal.csv")]
