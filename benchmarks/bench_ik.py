@@ -17,16 +17,21 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import platform
 import sys
 import time
-from dataclasses import dataclass, field
 from importlib.metadata import version
+from pathlib import Path
 
 import numpy as np
 
-from polyroute.decomposition.base import ConvexCell
-from polyroute.robot import (
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "tests"))
+
+from machine import describe  # noqa: E402
+from robot_stubs import Plan, Point, Scene, Step, box  # noqa: E402
+
+from polyroute.robot import (  # noqa: E402
     UR3,
     BoardSpec,
     CollisionWorld,
@@ -36,18 +41,7 @@ from polyroute.robot import (
     plan_motions,
     solve_ik,
 )
-from polyroute.robot.link_motion import segment_samples
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+from polyroute.robot.link_motion import segment_samples  # noqa: E402
 
 
 def random_fk_targets(robot: RobotModel, n: int) -> list[np.ndarray]:
@@ -83,36 +77,6 @@ def row(name: str, results: list[IKResult]) -> str:
     )
 
 
-@dataclass(frozen=True)
-class Point:
-    position_m: np.ndarray
-    tangent: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class Step:
-    name: str
-    pick: Point
-    place: Point
-
-
-@dataclass(frozen=True)
-class Plan:
-    steps: tuple[Step, ...]
-
-
-@dataclass(frozen=True)
-class Scene:
-    board_size_m: tuple[float, float] = (0.38, 0.38)
-    board_thickness_m: float = 0.01
-    T_world_board: np.ndarray = field(default_factory=lambda: np.eye(4))
-
-
-def box(lo, hi) -> ConvexCell:
-    pts = [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    return ConvexCell.from_points(np.array(pts, dtype=float))
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer targets")
@@ -140,10 +104,7 @@ def main() -> None:
         help="with --motions: outside places ignore the robot base (as before the keep-out)",
     )
     args = parser.parse_args()
-    print(f"platform : {platform.platform()}")
-    print(f"cpu      : {cpu_model()}")
-    print(f"python   : {sys.version.split()[0]}")
-    print(f"numpy    : {np.__version__}")
+    print(describe())
     print(f"pinocchio: {version('pin')}  coal: {version('coal') if _has('coal') else '?'}")
     if args.motions is not None:
         motion_table(args.motions, compare=args.compare, budget_s=args.budget_s,
