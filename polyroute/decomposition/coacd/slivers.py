@@ -112,15 +112,9 @@ def _join_slivers(sliver: Record, pending: list[Record], tol_m3: float) -> Recor
     cut side by side, each too thin to keep, make one that may be wide enough; dropped one by
     one they would leave a gap wider than any portal spans.
     """
-    lo, hi = sliver[0].min(axis=0) - 1e-7, sliver[0].max(axis=0) + 1e-7
     best = None
-    for i, (points, free_m3, tunnel) in enumerate(pending):
-        if (
-            tunnel != sliver[2]
-            or np.any(points.min(axis=0) > hi)
-            or np.any(lo > points.max(axis=0))
-        ):
-            continue
+    for i in _touching(sliver[0], pending, [True] * len(pending), sliver[2]):
+        points, free_m3, _ = pending[i]
         built = polytopes.hull(np.vstack([points, sliver[0]]))
         if built is None:
             continue
