@@ -195,13 +195,13 @@ def _slab_section(
     side = blocker.vertices_m @ normal
     if side.max() <= lo or side.min() >= hi:
         return None
-    points = [blocker.vertices_m[(side >= lo) & (side <= hi)]]
+    points_2d = [blocker.vertices_m[(side >= lo) & (side <= hi)] @ basis.T]
     for level in (lo, hi):
         section = _section(blocker, normal, -level, basis, 0.0)
         if section is not None:
-            points.append(np.asarray(section.exterior.coords) @ basis + level * normal)
-    inside = np.vstack(points)
-    return _polygon(inside, basis) if len(inside) >= 3 else None
+            points_2d.append(np.asarray(section.exterior.coords))
+    hull = MultiPoint(np.vstack(points_2d)).convex_hull
+    return hull if isinstance(hull, Polygon) else None
 
 
 def shared_face(
