@@ -33,7 +33,7 @@ from polyroute.decomposition import auto_backend, decompose  # noqa: E402
 from polyroute.encoding import encode  # noqa: E402
 from polyroute.errors import PolyrouteError  # noqa: E402
 from polyroute.graph import SpatialGraph, build_graph  # noqa: E402
-from polyroute.scene import available_scenes, load_scene  # noqa: E402
+from polyroute.scene import WorkCell, available_scenes, load_scene  # noqa: E402
 
 Word = list[int]  # generator k as +k, its inverse as -k
 
@@ -136,28 +136,18 @@ class JunctionGroup:
         return a[0] == b[0] and a[-1] == b[-1] and self.word(a) == self.word(b)
 
 
-def ground_cells(g: SpatialGraph, rng: np.random.Generator, samples: int = 64) -> set[int]:
-    """Cells (and ``-1``) most of whose points have no fixture material straight below them."""
-    out = {-1}
-    for index, cell in enumerate(g.cells):
-        points = rng.dirichlet(np.ones(len(cell.vertices_m)), size=samples) @ cell.vertices_m
-        below = np.zeros(len(points), dtype=bool)
-        for _, piece in g.fixture_pieces:
-            # the ray p - t z (t >= 0) meets the piece where every plane allows it
-            normals, offsets = piece.equations[:, :3], piece.equations[:, 3]
-            values, nz = points @ normals.T + offsets, normals[:, 2]
-            lo, hi = np.zeros(len(points)), np.full(len(points), np.inf)
-            for h in range(len(nz)):
-                if nz[h] > 1e-12:
-                    lo = np.maximum(lo, values[:, h] / nz[h])
-                elif nz[h] < -1e-12:
-                    hi = np.minimum(hi, values[:, h] / nz[h])
-                else:
-                    hi = np.where(values[:, h] > 1e-9, -1.0, hi)
-            below |= hi > lo + 1e-6
-        if below.mean() < 0.5:
-            out.add(index)
-    return out
+def ground_cells(
+    scene: WorkCell, g: SpatialGraph, rng: np.random.Generator, samples: int = 64
+) -> set[int]:
+    """Cells (and ``-1``) most of whose points have no fixture material straight below them
+    (a downward ray of :func:`audit.material_above` from random points of each cell)."""
+    points = np.vstack(
+        [rng.dirichlet(np.ones(len(c.vertices_m)), size=samples) @ c.vertices_m for c in g.cells]
+    )
+    down = -scene.T_world_board[:3, 2]
+    below = audit.material_above(scene.fixture_meshes_world(), points, down)
+    share = below.reshape(len(g.cells), samples).mean(axis=1)
+    return {-1, *(int(k) for k in np.flatnonzero(share < 0.5))}
 
 
 def _tietze(relations: list[Word]) -> tuple[dict[int, Word], list[Word]]:
@@ -206,7 +196,7 @@ def main() -> None:
             if backend != "coacd" and auto_backend(scene) == "coacd":
                 continue  # corners and layered refuse leaning fixtures
             g = build_graph(decompose(scene, backend=backend), scene)
-            ground = ground_cells(g, np.random.default_rng(0))
+            ground = ground_cells(scene, g, np.random.default_rng(0))
             groups = {}
             for complex_name, cells in (("all", None), ("ground", ground)):
                 t0 = time.perf_counter()
