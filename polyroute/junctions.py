@@ -18,6 +18,7 @@ import numpy as np
 
 from polyroute.sequences import JunctionTable
 from polyroute.tolerances import TOL, Tolerances
+from polyroute.tunnel_rooms import tunnel_rooms
 
 if TYPE_CHECKING:
     from polyroute.decomposition.base import ConvexCell
@@ -56,6 +57,7 @@ def junction_table(graph: SpatialGraph, *, tol: Tolerances = TOL) -> JunctionTab
         junctions=tuple(maximal),
         points_m=tuple(tuple(float(x) for x in found[cells]) for cells in maximal),
         edges=_edges_within(graph, maximal),
+        rooms=tunnel_rooms(graph, maximal) if maximal else None,
     )
 
 
@@ -87,9 +89,8 @@ def _cells_overlapping_fixtures(
 ) -> set[int]:
     """Cells among the candidates that share more than ``depth_m`` of depth with a piece.
 
-    Two convex polytopes are apart when a facet plane of one leaves the other's vertices on
-    its outer side; without such a plane they count as overlapping (a pair apart only along
-    an edge direction counts too, which only leaves a cell out of junctions).
+    See :meth:`~polyroute.decomposition.base.ConvexCell.overlaps`: a pair apart only along an
+    edge direction counts as overlapping, which only leaves a cell out of junctions.
     """
     pieces = [piece for _, piece in graph.fixture_pieces]
     if not pieces:
@@ -101,19 +102,9 @@ def _cells_overlapping_fixtures(
         cell = graph.cells[c]
         lo, hi = cell.vertices_m.min(axis=0), cell.vertices_m.max(axis=0)
         boxes_meet = ((piece_lo < hi - depth_m) & (piece_hi > lo + depth_m)).all(axis=1)
-        if any(_overlap(cell, pieces[k], depth_m) for k in np.flatnonzero(boxes_meet)):
+        if any(cell.overlaps(pieces[k], depth_m) for k in np.flatnonzero(boxes_meet)):
             out.add(c)
     return out
-
-
-def _overlap(a: ConvexCell, b: ConvexCell, depth_m: float) -> bool:
-    apart = _apart(a.equations, b.vertices_m, depth_m) or _apart(b.equations, a.vertices_m, depth_m)
-    return not apart
-
-
-def _apart(equations: np.ndarray, vertices: np.ndarray, depth_m: float) -> bool:
-    values = vertices @ equations[:, :3].T + equations[:, 3]
-    return bool((values.min(axis=0) >= -depth_m).any())
 
 
 def _free_common_point(

@@ -139,6 +139,18 @@ def collapse_repeats(sequence: Sequence[int]) -> tuple[int, ...]:
     return tuple(out)
 
 
+class Rooms(Protocol):
+    """What slack reduction needs of the tunnel rooms (:mod:`polyroute.tunnel_rooms`)."""
+
+    def __bool__(self) -> bool:
+        """There is at least one room."""
+        ...
+
+    def canonical(self, sequence: Sequence[int], origin: Sequence[int]) -> tuple[list, list]:
+        """``sequence`` with every stretch through a room rewritten, and the new origins."""
+        ...
+
+
 @dataclass(frozen=True, eq=False)
 class JunctionTable:
     """The junctions of a spatial graph, for slack reduction.
@@ -151,6 +163,8 @@ class JunctionTable:
         junctions: the cells of each junction, sorted (maximal sets only).
         points_m: a common free point of each junction, world frame [m].
         edges: the graph edges between two cells of a common junction, ``(min, max)``.
+        rooms: the tunnel rooms, whose stretches become one walk per homotopy class
+            (:class:`polyroute.tunnel_rooms.TunnelRooms`); ``None``: no rooms.
 
     Derived: ``masks`` (the junctions of each cell, as bits), ``near`` (each junction cell with
     the cells it shares a face and a junction with), ``widest`` (the largest junction) and
@@ -160,6 +174,7 @@ class JunctionTable:
     junctions: tuple[tuple[int, ...], ...] = ()
     points_m: tuple[tuple[float, float, float], ...] = ()
     edges: frozenset[tuple[int, int]] = frozenset()
+    rooms: Rooms | None = None
     masks: dict[int, int] = field(init=False, repr=False)
     near: dict[int, frozenset[int]] = field(init=False, repr=False)
     widest: int = field(init=False, repr=False)
@@ -230,6 +245,13 @@ def reduce_slack_with_origin(
         order = range(len(collapsed))
         reduced, origin, kept = _reduce_pass(collapsed, order, junctions, False, reduced_prefix)
         reduced, origin, _ = _reduce_pass(reduced, origin, junctions, True, kept)
+        rooms = junctions.rooms
+        while rooms:  # each round either shortens the walk or leaves it as it is
+            rewritten, moved = rooms.canonical(reduced, origin)
+            if rewritten == reduced:
+                break
+            reduced, origin, _ = _reduce_pass(rewritten, moved, junctions, False, 0)
+            reduced, origin, _ = _reduce_pass(reduced, origin, junctions, True, 0)
         if len(junctions.known) >= _KNOWN_MAX:
             junctions.known.clear()
         known = junctions.known[key] = (tuple(reduced), tuple(origin))

@@ -21,16 +21,9 @@ from conftest import taken
 
 SCENES = available_scenes()
 
-_SLACK = (
-    "issue 13 item 4: slack reduction keeps a detour that encloses no fixture but spans several "
-    "junctions (under a shelf, 9 cells one way and 5 the other)"
-)
-
-#: (backend, scene, check) -> the issue 13 item that makes the check fail today.
-KNOWN: dict[tuple[str, str, str], str] = {
-    # the rack: corners and layered refuse it (its loops lean), checked by conftest.taken
-    ("coacd", "rack", "pairs"): _SLACK,
-}
+#: (backend, scene, check) -> the issue 13 item that makes the check fail today (none now: the
+#: rack's corners and layered refusals, for its leaning loops, are checked by conftest.taken).
+KNOWN: dict[tuple[str, str, str], str] = {}
 
 
 def _expect(request: pytest.FixtureRequest, loaded, check: str) -> None:

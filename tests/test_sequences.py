@@ -22,6 +22,7 @@ from polyroute.sequences import (
     reduce_slack_with_origin,
 )
 from polyroute.tolerances import TOL
+from polyroute.tunnel_rooms import NO_ROOMS
 
 from conftest import taken
 
@@ -50,14 +51,20 @@ FAR = table([(100, 101, 102)], [(100, 101)])
 # --- an independent reference: the rule applied literally to the whole word -------------------
 
 
-def reference(sequence, junctions: list[frozenset[int]], has_edge) -> tuple[int, ...]:
-    """Quadratic search of the stretch that ends first (then starts first), per pass."""
+def reference(sequence, junctions: list[frozenset[int]], has_edge, rooms=None) -> tuple[int, ...]:
+    """Quadratic search of the stretch that ends first (then starts first), per pass; with
+    ``rooms``, their rewrite (tested against a brute force in tests/test_tunnel_rooms.py) and
+    the passes again, until nothing changes."""
     word = list(collapse_repeats(sequence))
-    for detours in (False, True) if junctions else (False,):
-        while (found := _first_reducible(word, junctions, has_edge, detours)) is not None:
-            start, end, loop = found
-            word = word[: start + 1] + word[end + 1 :] if loop else word[: start + 1] + word[end:]
-    return tuple(word)
+    while True:
+        for detours in (False, True) if junctions else (False,):
+            while (found := _first_reducible(word, junctions, has_edge, detours)) is not None:
+                start, end, loop = found
+                word = word[: start + 1] + (word[end + 1 :] if loop else word[end:])
+        rewritten = rooms.canonical(word, list(range(len(word))))[0] if rooms else word
+        if rewritten == word:
+            return tuple(word)
+        word = rewritten
 
 
 def _first_reducible(word, junctions, has_edge, detours):
@@ -173,10 +180,12 @@ def test_the_reduction_is_the_rule(corpus, name, seed, steps):
     for sequence in (walk, loops):
         reduced, first = reduce_slack_with_origin(sequence, g.junctions)
         collapsed = collapse_repeats(sequence)
-        assert reduced == reference(sequence, _sets(g), g.has_edge)
+        assert reduced == reference(sequence, _sets(g), g.has_edge, g.junctions.rooms)
         assert g.is_walk(reduced) and reduced[0] == collapsed[0] and reduced[-1] == collapsed[-1]
         assert first[0] == 0 and all(a < b for a, b in zip(first, first[1:], strict=False))
-        assert all(collapsed[k] == v for k, v in zip(first, reduced, strict=True))
+        rooms = g.junctions.rooms or NO_ROOMS  # a rewritten stretch takes the run's origins
+        kept = [(k, v) for k, v in zip(first, reduced, strict=True) if v not in rooms.room_of]
+        assert all(collapsed[k] == v for k, v in kept)
         assert _first_reducible(list(reduced), _sets(g), g.has_edge, True) is None
         assert reduce_slack(reduced, g.junctions) == reduced
 

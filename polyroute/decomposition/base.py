@@ -74,6 +74,18 @@ class ConvexCell:
         """Boolean mask of the points inside the cell (boundary included within ``tol_m``)."""
         return self.signed_distance_bound(points_m) <= tol_m
 
+    def overlaps(self, other: ConvexCell, depth_m: float) -> bool:
+        """Whether the two cells share more than ``depth_m`` of depth.
+
+        Two convex polytopes are apart when a facet plane of one leaves the other's vertices
+        within ``depth_m`` of its outer side; without such a plane they count as overlapping (a
+        pair apart only along an edge direction counts too: the test errs towards overlap).
+        """
+        return not (
+            _apart(self.equations, other.vertices_m, depth_m)
+            or _apart(other.equations, self.vertices_m, depth_m)
+        )
+
     def with_tunnel(self, is_tunnel: bool) -> ConvexCell:
         """A copy with the tunnel flag set."""
         return ConvexCell(
@@ -122,6 +134,12 @@ class Decomposition:
     free_volume_m3: float
     report: dict[str, Any] = field(default_factory=dict)
     from_cache: bool = False
+
+
+def _apart(equations: np.ndarray, vertices_m: np.ndarray, depth_m: float) -> bool:
+    """A plane of ``equations`` has every vertex at most ``depth_m`` inside it."""
+    values = vertices_m @ equations[:, :3].T + equations[:, 3]
+    return bool((values.min(axis=0) >= -depth_m).any())
 
 
 def stack_halfspaces(equations: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
