@@ -58,15 +58,13 @@ class TunnelRooms:
         room_of: the room of every room cell.
         ground: every ground cell.
         neighbours: the graph neighbours of every cell of a complex, sorted.
-        letters: per room, the word of each directed edge of its complex (empty on the tree).
-        free: per room, whether its group came out free (the words decide homotopy).
+        groups: per room, the group of its complex (the word of each directed edge).
     """
 
     room_of: dict[int, int]
     ground: frozenset[int]
     neighbours: dict[int, tuple[int, ...]]
-    letters: tuple[dict[tuple[int, int], Word], ...]
-    free: tuple[bool, ...]
+    groups: tuple[Presentation, ...]
     known: dict[tuple[int, int, int, Word], tuple[int, ...]] = field(
         default_factory=dict, repr=False
     )
@@ -74,13 +72,10 @@ class TunnelRooms:
     def __bool__(self) -> bool:
         return bool(self.room_of)
 
-    def word(self, room: int, walk: Sequence[int]) -> Word:
-        """The freely reduced word of ``walk`` in ``room``'s group."""
-        letters = self.letters[room]
-        out: list[int] = []
-        for u, v in zip(walk, walk[1:], strict=False):
-            _times(out, letters[(u, v)])
-        return tuple(out)
+    @property
+    def free(self) -> tuple[bool, ...]:
+        """Per room, whether its group came out free (the words decide homotopy)."""
+        return tuple(group.free for group in self.groups)
 
     def canonical(self, sequence: Sequence[int], origin: Sequence[int]) -> tuple[list, list]:
         """Every stretch of ``sequence`` rewritten; ``origin`` follows (see the module doc).
@@ -118,7 +113,7 @@ class TunnelRooms:
 
     def _canonical_stretch(self, room: int, stretch: tuple[int, ...]) -> tuple[int, ...]:
         a, b = stretch[0], stretch[-1]
-        word = self.word(room, stretch)
+        word = self.groups[room].word(stretch)
         key = (room, a, b, word)
         walk = self.known.get(key)
         if walk is None:
@@ -143,7 +138,7 @@ class TunnelRooms:
         """
         if a == b and not word:
             return (a,)
-        letters, room_of = self.letters[room], self.room_of
+        letters, room_of = self.groups[room].words, self.room_of
         start: tuple[int, Word] = (a, ())
         parent: dict[tuple[int, Word], tuple[int, Word] | None] = {start: None}
         queue = deque([start])
@@ -191,7 +186,7 @@ def _aligned(inner: Sequence[int], sequence: Sequence[int], i: int, j: int) -> l
     return positions
 
 
-NO_ROOMS = TunnelRooms({}, frozenset(), {}, (), ())
+NO_ROOMS = TunnelRooms({}, frozenset(), {}, ())
 
 
 def tunnel_rooms(graph: SpatialGraph, junctions: Sequence[Sequence[int]]) -> TunnelRooms:
@@ -216,18 +211,15 @@ def rooms_of(
     )
     room_of = {c: r for r, cells in enumerate(rooms) for c in cells}
     neighbours: dict[int, tuple[int, ...]] = {}
-    letters: list[dict[tuple[int, int], Word]] = []
-    free: list[bool] = []
+    groups: list[Presentation] = []
     for cells in rooms:
         members = set(cells)
         for c in cells:
             members.update(v for v in adjacency.neighbors(c) if v in ground)
         for c in members:
             neighbours.setdefault(c, tuple(sorted(adjacency.neighbors(c))))
-        edge_words, is_free = _presentation(adjacency.subgraph(members), junctions)
-        letters.append(edge_words)
-        free.append(is_free)
-    return TunnelRooms(room_of, frozenset(ground), neighbours, tuple(letters), tuple(free))
+        groups.append(presentation(adjacency.subgraph(members), junctions))
+    return TunnelRooms(room_of, frozenset(ground), neighbours, tuple(groups))
 
 
 def ground_cells(graph: SpatialGraph, depth_m: float = SHADOW_DEPTH_M) -> set[int]:
@@ -254,10 +246,45 @@ def ground_cells(graph: SpatialGraph, depth_m: float = SHADOW_DEPTH_M) -> set[in
     return {int(c) for c in np.flatnonzero(ground)}
 
 
-def _presentation(
-    complex_graph: nx.Graph, junctions: Sequence[Sequence[int]]
-) -> tuple[dict[tuple[int, int], Word], bool]:
-    """The word of each directed edge of a complex, and whether its group came out free."""
+@dataclass(frozen=True)
+class Presentation:
+    """The group of a junction complex, as the probe and the rooms use it.
+
+    Attributes:
+        words: the freely reduced word of each directed edge (empty on the spanning tree).
+        generators: edges off the spanning tree.
+        relations: cycles of the junctions, before the eliminations.
+        left: relations no elimination removed (none: the group is free).
+    """
+
+    words: dict[tuple[int, int], Word]
+    generators: int
+    relations: int
+    left: int
+
+    @property
+    def free(self) -> bool:
+        """No relation is left: equal words are exactly homotopic walks."""
+        return not self.left
+
+    @property
+    def rank(self) -> int:
+        """Generators left after the eliminations (the rank when free)."""
+        return len({abs(x) for w in self.words.values() for x in w})
+
+    def word(self, walk: Sequence[int]) -> Word:
+        """The freely reduced word of ``walk`` (consecutive cells adjacent in the complex)."""
+        out: list[int] = []
+        for u, v in zip(walk, walk[1:], strict=False):
+            _times(out, self.words[(u, v)])
+        return tuple(out)
+
+
+def presentation(complex_graph: nx.Graph, junctions: Sequence[Sequence[int]]) -> Presentation:
+    """The group of the complex of ``complex_graph``'s cells and edges and the junctions.
+
+    Each junction counts restricted to the complex's cells, when three or more stay connected.
+    """
     parent = _bfs_parents(complex_graph, sorted(complex_graph.nodes))
     tree = {(min(u, p), max(u, p)) for u, p in parent.items() if p is not None}
     edges = sorted((min(u, v), max(u, v)) for u, v in complex_graph.edges)
@@ -278,11 +305,10 @@ def _presentation(
         out: list[int] = []
         for x in letters(u, v):
             sub = image.get(abs(x))
-            for y in [x] if sub is None else (sub if x > 0 else _inverse(sub)):
-                _times(out, (y,))
+            _times(out, [x] if sub is None else (sub if x > 0 else _inverse(tuple(sub))))
         words[(u, v)] = tuple(out)
         words[(v, u)] = _inverse(tuple(out))
-    return words, not left
+    return Presentation(words, len(generator), len(relations), len(left))
 
 
 def _bfs_parents(
