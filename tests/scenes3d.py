@@ -125,3 +125,25 @@ def write_near_misses(folder: Path) -> Path:
     ]
     (folder / "scene.toml").write_text(text + "\n".join(fixtures))
     return folder
+
+
+#: The short post under the shelf of :func:`write_shelf_over_a_post`: centre and height [m].
+SHORT_POST_XY_M, SHORT_POST_HEIGHT_M = (0.0, 0.0), 0.02
+
+
+def write_shelf_over_a_post(folder: Path) -> Path:
+    """A tunnel shelf 40 mm up on four corner posts, with a short post under its middle: a cable
+    under the shelf passes the short post on one side or the other (or over its top)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    text = _header("shelf_over_a_post", (0.16, 0.12), 0.07)
+    fixtures = [_box("shelf", [-0.05, -0.035, 0.04], [0.05, 0.035, 0.046], tunnel=True)]
+    for name, x, y in (("sw", -0.045, -0.03), ("se", 0.045, -0.03), ("nw", -0.045, 0.03)):
+        fixtures.append(
+            _box(f"post_{name}", [x - 0.004, y - 0.004, 0.0], [x + 0.004, y + 0.004, 0.04])
+        )
+    fixtures.append(_box("post_ne", [0.041, 0.026, 0.0], [0.049, 0.034, 0.04]))
+    x, y = SHORT_POST_XY_M
+    h = SHORT_POST_HEIGHT_M
+    fixtures.append(_box("short_post", [x - 0.006, y - 0.006, 0.0], [x + 0.006, y + 0.006, h]))
+    (folder / "scene.toml").write_text(text + "\n".join(fixtures))
+    return folder

@@ -224,3 +224,34 @@ def test_the_space_under_the_racks_shelf_is_one_room(loaded_scenes):
     cells = set(locator_for(g).locate(under).tolist())
     rooms = g.junctions.rooms
     assert {rooms.room_of.get(c) for c in cells} == {rooms.room_of[min(cells)]}
+
+
+# --- a short post under a shelf: its sides stay apart, a swerve beside it goes -----------------
+
+
+def test_under_a_shelf_the_sides_of_a_short_post_stay_apart(tmp_path, cache_dir):
+    from scenes3d import SHORT_POST_HEIGHT_M, write_shelf_over_a_post
+
+    from polyroute.decomposition import decompose
+    from polyroute.encoding import encode
+    from polyroute.graph import build_graph
+    from polyroute.scene import load_scene
+
+    scene = load_scene(write_shelf_over_a_post(tmp_path / "shelf"))
+    g = build_graph(decompose(scene, backend="layered", cache_dir=cache_dir), scene)
+    rooms = g.junctions.rooms
+    assert rooms, "the space under the shelf is a room"
+    z = scene.cable_radius_m
+
+    def cable(*xy: tuple[float, float]) -> tuple[int, ...]:
+        return encode(np.array([(x, y, z) for x, y in xy]), g).vertices
+
+    west, east = (-0.075, 0.0), (0.075, 0.0)
+    south = cable(west, (-0.02, -0.015), (0.02, -0.015), east)
+    swerve = cable(west, (-0.03, -0.02), (-0.01, -0.012), (0.015, -0.024), (0.03, -0.01), east)
+    north = cable(west, (-0.02, 0.015), (0.02, 0.015), east)
+    assert south == swerve, "a swerve on the same side is the same routing"
+    assert south != north, "the two sides of the short post must differ"
+    # no cell over the short post is ground, so no loop contracts over its top
+    over = np.array([[0.0, 0.0, SHORT_POST_HEIGHT_M + 0.005]])
+    assert int(locator_for(g).locate(over)[0]) not in rooms.ground
