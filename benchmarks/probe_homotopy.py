@@ -31,12 +31,12 @@ from polyroute.decomposition import auto_backend, decompose  # noqa: E402
 from polyroute.encoding import encode  # noqa: E402
 from polyroute.errors import PolyrouteError  # noqa: E402
 from polyroute.graph import SpatialGraph, build_graph  # noqa: E402
+from polyroute.ground_rooms import Presentation, presentation  # noqa: E402
 from polyroute.scene import WorkCell, available_scenes, load_scene  # noqa: E402
-from polyroute.tunnel_rooms import Presentation, presentation  # noqa: E402
 
 
 def junction_group(g: SpatialGraph, cells: set[int] | None = None) -> Presentation:
-    """The group of ``g``'s junction complex (kept to ``cells``), as the tunnel rooms write it."""
+    """The group of ``g``'s junction complex (kept to ``cells``), as the ground rooms write it."""
     return presentation(
         g.graph if cells is None else g.graph.subgraph(cells), g.junctions.junctions
     )

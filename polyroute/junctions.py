@@ -16,9 +16,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from polyroute.ground_rooms import ground_rooms
 from polyroute.sequences import JunctionTable
 from polyroute.tolerances import TOL, Tolerances
-from polyroute.tunnel_rooms import tunnel_rooms
 
 if TYPE_CHECKING:
     from polyroute.decomposition.base import ConvexCell
@@ -57,7 +57,7 @@ def junction_table(graph: SpatialGraph, *, tol: Tolerances = TOL) -> JunctionTab
         junctions=tuple(maximal),
         points_m=tuple(tuple(float(x) for x in found[cells]) for cells in maximal),
         edges=_edges_within(graph, maximal),
-        rooms=tunnel_rooms(graph, maximal) if maximal else None,
+        rooms=ground_rooms(graph, maximal) if maximal else None,
     )
 
 

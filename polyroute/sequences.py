@@ -140,7 +140,7 @@ def collapse_repeats(sequence: Sequence[int]) -> tuple[int, ...]:
 
 
 class Rooms(Protocol):
-    """What slack reduction needs of the tunnel rooms (:mod:`polyroute.tunnel_rooms`)."""
+    """What slack reduction needs of the ground rooms (:mod:`polyroute.ground_rooms`)."""
 
     def __bool__(self) -> bool:
         """There is at least one room."""
@@ -163,8 +163,8 @@ class JunctionTable:
         junctions: the cells of each junction, sorted (maximal sets only).
         points_m: a common free point of each junction, world frame [m].
         edges: the graph edges between two cells of a common junction, ``(min, max)``.
-        rooms: the tunnel rooms, whose stretches become one walk per homotopy class
-            (:class:`polyroute.tunnel_rooms.TunnelRooms`); ``None``: no rooms.
+        rooms: the ground rooms, whose stretches become one walk per homotopy class
+            (:class:`polyroute.ground_rooms.GroundRooms`); ``None``: no rooms.
 
     Derived: ``masks`` (the junctions of each cell, as bits), ``near`` (each junction cell with
     the cells it shares a face and a junction with), ``widest`` (the largest junction) and
@@ -227,6 +227,10 @@ def reduce_slack_with_origin(
     are dropped, so the result is a walk when the input is one, and it has no such stretch
     left. Without junctions this is exactly ``x y x -> x``, whose result is unique.
 
+    With ``junctions.rooms`` (:mod:`polyroute.ground_rooms`), after the two passes every
+    stretch through a ground room becomes the shortest walk of its homotopy class there; the
+    rounds repeat until one changes nothing (each shortens the walk or is the last).
+
     ``reduced_prefix`` elements at the start are known to be reduced already (no repeat, no
     stretch to reduce among them: a stretch of a configuration): they are taken as they are,
     which gives the same result faster.
@@ -241,21 +245,35 @@ def reduce_slack_with_origin(
     key = tuple(sequence)
     known = junctions.known.get(key)
     if known is None:
-        collapsed = collapse_repeats(key)
-        order = range(len(collapsed))
-        reduced, origin, kept = _reduce_pass(collapsed, order, junctions, False, reduced_prefix)
-        reduced, origin, _ = _reduce_pass(reduced, origin, junctions, True, kept)
+        reduced: list[int] = list(collapse_repeats(key))
+        origin = list(range(len(reduced)))
+        kept = min(max(reduced_prefix, 0), len(reduced))
         rooms = junctions.rooms
-        while rooms:  # each round either shortens the walk or leaves it as it is
-            rewritten, moved = rooms.canonical(reduced, origin)
-            if rewritten == reduced:
+        while True:  # a round never lengthens the walk, and shortens it or ends the loop
+            before = reduced
+            reduced, origin, kept = _reduce_pass(reduced, origin, junctions, False, kept)
+            reduced, origin, untouched = _reduce_pass(reduced, origin, junctions, True, kept)
+            kept = min(kept, untouched)
+            if rooms:
+                passed = reduced
+                reduced, origin = rooms.canonical(reduced, origin)
+                kept = min(kept, _same_start(reduced, passed))
+            if not rooms or reduced == before:
                 break
-            reduced, origin, _ = _reduce_pass(rewritten, moved, junctions, False, 0)
-            reduced, origin, _ = _reduce_pass(reduced, origin, junctions, True, 0)
         if len(junctions.known) >= _KNOWN_MAX:
             junctions.known.clear()
         known = junctions.known[key] = (tuple(reduced), tuple(origin))
     return known
+
+
+def _same_start(a: Sequence[int], b: Sequence[int]) -> int:
+    """How many first elements ``a`` and ``b`` share."""
+    n = 0
+    for x, y in zip(a, b, strict=False):
+        if x != y:
+            break
+        n += 1
+    return n
 
 
 def reduce_slack(

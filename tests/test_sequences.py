@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from polyroute.cables import cable_through_walk, cell_point, random_walk
 from polyroute.encoding import EncodeOptions, encode
 from polyroute.errors import EncodingError
+from polyroute.ground_rooms import NO_ROOMS
 from polyroute.junctions import FREE_MARGIN_M, OVERLAP_DEPTH_M
 from polyroute.moves import candidate_moves
 from polyroute.routing import plan_route
@@ -22,7 +23,6 @@ from polyroute.sequences import (
     reduce_slack_with_origin,
 )
 from polyroute.tolerances import TOL
-from polyroute.tunnel_rooms import NO_ROOMS
 
 from conftest import taken
 
@@ -53,18 +53,19 @@ FAR = table([(100, 101, 102)], [(100, 101)])
 
 def reference(sequence, junctions: list[frozenset[int]], has_edge, rooms=None) -> tuple[int, ...]:
     """Quadratic search of the stretch that ends first (then starts first), per pass; with
-    ``rooms``, their rewrite (tested against a brute force in tests/test_tunnel_rooms.py) and
-    the passes again, until nothing changes."""
+    ``rooms``, their rewrite after the passes (tested against a brute force in
+    tests/test_ground_rooms.py), in rounds until one changes nothing."""
     word = list(collapse_repeats(sequence))
     while True:
+        before = word
         for detours in (False, True) if junctions else (False,):
             while (found := _first_reducible(word, junctions, has_edge, detours)) is not None:
                 start, end, loop = found
                 word = word[: start + 1] + (word[end + 1 :] if loop else word[end:])
-        rewritten = rooms.canonical(word, list(range(len(word))))[0] if rooms else word
-        if rewritten == word:
+        if rooms:
+            word = rooms.canonical(word, list(range(len(word))))[0]
+        if not rooms or word == before:
             return tuple(word)
-        word = rewritten
 
 
 def _first_reducible(word, junctions, has_edge, detours):

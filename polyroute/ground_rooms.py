@@ -1,26 +1,27 @@
-"""Tunnel rooms: stretches of cable under a fixture that deform into each other are one.
+"""Ground rooms: stretches of cable on the ground that deform into each other are one.
 
-Mesh backends cut the free space under a shelf or a leaning bar into many cells, and a cable
-swerving under it passes other cells than a straight one, over several junctions: the junction
-rule of :func:`polyroute.sequences.reduce_slack` leaves such a detour (docs/encoding.md, "Tunnel
-rooms"). Here each such stretch becomes the shortest walk of its homotopy class.
+Mesh backends cut free space into many cells, and a cable swerving under a shelf, under a
+leaning loop or across the open board passes other cells than a straight one, over several
+junctions: the junction rule of :func:`polyroute.sequences.reduce_slack` leaves such a detour
+(docs/encoding.md, "Ground rooms"). Here each such stretch becomes the shortest walk of its
+homotopy class on the ground.
 
 - A cell is *ground* when no fixture material lies straight below any of its points: it meets
   the upward shadow of no fixture piece (the hull of the piece and its copy lifted past the work
   volume; :meth:`~polyroute.decomposition.base.ConvexCell.overlaps`, which errs towards
-  overlap, so a doubtful cell is not ground).
-- A *room* is a connected set of ground cells with the tunnel flag (fixture material above).
-- Its *complex* holds the room and its ground neighbours, as vertices; the graph edges among
-  them; and the junctions among them, as faces (a loop within a junction contracts onto its
-  free common point). Homotopy in it never lifts the cable over a fixture, since every cell is
-  ground: the two sides of a post stay apart, a detour under a shelf is the straight cable.
+  overlap, so a doubtful cell is not ground). The space under a shelf or a leaning bar is
+  ground; the space over a post, a clip or a shelf is not.
+- A *room* is a connected set of ground cells. Its *complex* has the room's cells as vertices,
+  the graph edges among them, and the junctions among them as faces (a loop within a junction
+  contracts onto its free common point). Homotopy in it never lifts the cable over a fixture,
+  since every cell is ground: the two sides of a post stay apart, a swerve under a shelf or
+  through a leaning loop's opening is the straight cable.
 - Its *group*: generators are the edges off a spanning tree, relations the cycles of each
   junction, and a generator occurring once in a relation is eliminated (Tietze moves). Every
   walk gets a freely reduced word; walks with the same ends and word are homotopic.
-- A *stretch* is a maximal run of one room's cells, with the ground cells before and after it.
-  It becomes, of all the walks with its ends, its word and its inner cells in the room, the
-  shortest, first in lexicographic order over both directions (so a reversed cable gives the
-  reversed stretch). The cable's ends keep their cells.
+- A *stretch* is a maximal run of one room's cells; its first and last cells stay. It becomes,
+  of all the walks through the room with its ends and its word, the shortest, first in
+  lexicographic order over both directions (so a reversed cable gives the reversed stretch).
 
 When no relation is left after the eliminations the group is free and the words decide
 homotopy exactly, so homotopic stretches become one walk; otherwise equal words are still
@@ -29,6 +30,7 @@ enough for the rewrite to be right.
 
 from __future__ import annotations
 
+import heapq
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -51,23 +53,22 @@ _KNOWN_MAX = 4096
 
 
 @dataclass(frozen=True, eq=False)
-class TunnelRooms:
+class GroundRooms:
     """The rooms of a graph, with what the rewrite of a stretch needs.
 
     Attributes:
-        room_of: the room of every room cell.
-        ground: every ground cell.
+        room_of: the room of every ground cell.
         neighbours: the graph neighbours of every cell of a complex, sorted.
         groups: per room, the group of its complex (the word of each directed edge).
     """
 
     room_of: dict[int, int]
-    ground: frozenset[int]
     neighbours: dict[int, tuple[int, ...]]
     groups: tuple[Presentation, ...]
-    known: dict[tuple[int, int, int, Word], tuple[int, ...]] = field(
+    known: dict[tuple[int, int, int, Word], tuple[int, ...] | None] = field(
         default_factory=dict, repr=False
     )
+    reach: dict[tuple[int, int], dict[int, int]] = field(default_factory=dict, repr=False)
 
     def __bool__(self) -> bool:
         return bool(self.room_of)
@@ -88,26 +89,16 @@ class TunnelRooms:
         out: list[int] = []
         out_origin: list[int] = []
         n, i = len(sequence), 0
-        room_of, ground = self.room_of, self.ground
+        room_of = self.room_of
         while i < n:
             room = room_of.get(sequence[i])
-            if room is None:
-                out.append(sequence[i])
-                out_origin.append(origin[i])
-                i += 1
-                continue
             j = i
-            while j + 1 < n and room_of.get(sequence[j + 1]) == room:
+            while room is not None and j + 1 < n and room_of.get(sequence[j + 1]) == room:
                 j += 1
-            before = i > 0 and sequence[i - 1] in ground
-            after = j + 1 < n and sequence[j + 1] in ground
-            stretch = tuple(sequence[i - before : j + 1 + after])
-            walk = self._canonical_stretch(room, stretch) if len(stretch) > 1 else stretch
-            inner = walk[before : len(walk) - after] if after else walk[before:]
-            if before and after and not inner and stretch[0] == stretch[-1]:
-                j += 1  # the stretch was a contractible loop: the element after it goes too
-            out.extend(inner)
-            out_origin.extend(origin[k] for k in _aligned(inner, sequence, i, j))
+            stretch = tuple(sequence[i : j + 1])
+            walk = self._canonical_stretch(room, stretch) if len(stretch) > 2 else stretch
+            out.extend(walk)
+            out_origin.extend(origin[k] for k in _aligned(walk, sequence, i, j))
             i = j + 1
         return out, out_origin
 
@@ -115,58 +106,119 @@ class TunnelRooms:
         a, b = stretch[0], stretch[-1]
         word = self.groups[room].word(stretch)
         key = (room, a, b, word)
-        walk = self.known.get(key)
-        if walk is None:
+        if key in self.known:
+            walk = self.known[key]
+        else:
             forward = self._first_shortest(room, a, b, word) if a <= b else None
             backward = self._first_shortest(room, b, a, _inverse(word)) if b <= a else None
             if backward is not None and (forward is None or backward < forward):
                 walk = backward[::-1]
             else:
                 walk = forward
-            if walk is None or len(walk) > len(stretch):
-                walk = stretch  # the search gave up: keep the stretch as it is
             if len(self.known) >= _KNOWN_MAX:
                 self.known.clear()
             self.known[key] = walk
-        return walk
+        return stretch if walk is None else walk  # None: the search gave up, the stretch stays
 
     def _first_shortest(self, room: int, a: int, b: int, word: Word) -> tuple[int, ...] | None:
         """The first shortest walk ``a .. b`` with ``word`` and inner cells in ``room``.
 
-        Breadth first through (cell, word) states, neighbours in increasing order: the first
-        parent found of a state lies on its first shortest walk. ``None``: the search gave up.
+        Its length comes from an A* search through (cell, word) states, guided by the hops left
+        to ``b``; then a breadth-first search, neighbours in increasing order and states that
+        cannot reach ``b`` within that length left out, finds the first walk of that length
+        (the first parent found of a state lies on its first shortest walk; a state's first
+        parent can always reach ``b`` in time if the state can). ``None``: the search gave up.
         """
         if a == b and not word:
             return (a,)
-        letters, room_of = self.groups[room].words, self.room_of
+        hops = self._hops_to(room, b)
+        if a not in hops and a != b:
+            return None
+        length = self._shortest_length(room, a, b, word, hops)
+        if length is None:
+            return None
         start: tuple[int, Word] = (a, ())
         parent: dict[tuple[int, Word], tuple[int, Word] | None] = {start: None}
-        queue = deque([start])
-        while queue:
-            state = queue.popleft()
-            u, w = state
-            if state is not start and room_of.get(u) != room:
-                continue  # an end cell: walks stop there
-            for v in self.neighbours[u]:
-                if v != b and room_of.get(v) != room:
-                    continue
+        layer = [start]
+        for depth in range(1, length + 1):
+            following: list[tuple[int, Word]] = []
+            for state in layer:
+                for reached in self._moves(room, state, b, start):
+                    if reached in parent or depth + hops.get(reached[0], length + 1) > length:
+                        continue
+                    parent[reached] = state
+                    if depth == length and reached == (b, word):
+                        return _unwound(parent, reached)
+                    following.append(reached)
+            if len(parent) > MAX_STATES:
+                return None
+            layer = following
+        return None
+
+    def _moves(self, room: int, state: tuple[int, Word], b: int, start: tuple[int, Word]):
+        """The states one step from ``state``: inner cells in ``room``, walks stop at ``b``."""
+        u, w = state
+        if state is not start and self.room_of.get(u) != room:
+            return  # an end cell outside the room: walks stop there
+        letters = self.groups[room].words
+        for v in self.neighbours[u]:
+            if v == b or self.room_of.get(v) == room:
                 moved = list(w)
                 _times(moved, letters[(u, v)])
-                reached = (v, tuple(moved))
-                if reached in parent:
+                yield v, tuple(moved)
+
+    def _shortest_length(
+        self, room: int, a: int, b: int, word: Word, hops: dict[int, int]
+    ) -> int | None:
+        """Length of the shortest walk ``a .. b`` with ``word`` (A*; ``None``: gave up)."""
+        start: tuple[int, Word] = (a, ())
+        best = {start: 0}
+        queue = [(hops.get(a, 0), 0, 0, start)]
+        count = 0
+        while queue:
+            _, depth, _, state = heapq.heappop(queue)
+            if state == (b, word) and depth > 0:
+                return depth
+            if best.get(state, depth) < depth:
+                continue
+            for reached in self._moves(room, state, b, start):
+                if reached[0] not in hops or best.get(reached, depth + 2) <= depth + 1:
                     continue
-                parent[reached] = state
-                if v == b and reached[1] == word:
-                    walk: list[int] = []
-                    at: tuple[int, Word] | None = reached
-                    while at is not None:
-                        walk.append(at[0])
-                        at = parent[at]
-                    return tuple(walk[::-1])
-                if len(parent) > MAX_STATES:
-                    return None
-                queue.append(reached)
+                best[reached] = depth + 1
+                count += 1
+                heapq.heappush(queue, (depth + 1 + hops[reached[0]], depth + 1, count, reached))
+            if len(best) > MAX_STATES:
+                return None
         return None
+
+    def _hops_to(self, room: int, b: int) -> dict[int, int]:
+        """Steps from each cell to ``b`` through cells of ``room`` (kept per room and end)."""
+        key = (room, b)
+        hops = self.reach.get(key)
+        if hops is None:
+            hops = {b: 0}
+            queue = deque([b])
+            while queue:
+                v = queue.popleft()
+                for u in self.neighbours.get(v, ()):
+                    if u not in hops and (v == b or self.room_of.get(v) == room):
+                        hops[u] = hops[v] + 1
+                        if self.room_of.get(u) == room:
+                            queue.append(u)
+            if len(self.reach) >= _KNOWN_MAX:
+                self.reach.clear()
+            self.reach[key] = hops
+        return hops
+
+
+def _unwound(parent: dict, state: tuple[int, Word]) -> tuple[int, ...]:
+    """The walk of cells that led the search to ``state``."""
+    walk: list[int] = []
+    at = state
+    while at is not None:
+        walk.append(at[0])
+        at = parent[at]
+    return tuple(walk[::-1])
 
 
 def _aligned(inner: Sequence[int], sequence: Sequence[int], i: int, j: int) -> list[int]:
@@ -186,40 +238,28 @@ def _aligned(inner: Sequence[int], sequence: Sequence[int], i: int, j: int) -> l
     return positions
 
 
-NO_ROOMS = TunnelRooms({}, frozenset(), {}, ())
+NO_ROOMS = GroundRooms({}, {}, ())
 
 
-def tunnel_rooms(graph: SpatialGraph, junctions: Sequence[Sequence[int]]) -> TunnelRooms:
+def ground_rooms(graph: SpatialGraph, junctions: Sequence[Sequence[int]]) -> GroundRooms:
     """The rooms of ``graph`` and their groups, given its junctions (maximal cell sets)."""
-    ground = ground_cells(graph)
-    tunnel = {c for c in ground if graph.cells[c].is_tunnel}
-    return rooms_of(graph.graph, tunnel, ground, junctions)
+    return rooms_of(graph.graph, ground_cells(graph), junctions)
 
 
 def rooms_of(
-    adjacency: nx.Graph,
-    tunnel: set[int],
-    ground: set[int],
-    junctions: Sequence[Sequence[int]],
-) -> TunnelRooms:
-    """The rooms of a cell graph: ``tunnel`` are its ground tunnel cells (see the module doc)."""
-    if not tunnel:
+    adjacency: nx.Graph, ground: set[int], junctions: Sequence[Sequence[int]]
+) -> GroundRooms:
+    """The rooms of a cell graph whose ``ground`` cells are given (see the module doc)."""
+    if not ground:
         return NO_ROOMS
     rooms = sorted(
-        (sorted(c) for c in nx.connected_components(adjacency.subgraph(tunnel))),
+        (sorted(c) for c in nx.connected_components(adjacency.subgraph(ground))),
         key=lambda cells: cells[0],
     )
     room_of = {c: r for r, cells in enumerate(rooms) for c in cells}
-    neighbours: dict[int, tuple[int, ...]] = {}
-    groups: list[Presentation] = []
-    for cells in rooms:
-        members = set(cells)
-        for c in cells:
-            members.update(v for v in adjacency.neighbors(c) if v in ground)
-        for c in members:
-            neighbours.setdefault(c, tuple(sorted(adjacency.neighbors(c))))
-        groups.append(presentation(adjacency.subgraph(members), junctions))
-    return TunnelRooms(room_of, frozenset(ground), neighbours, tuple(groups))
+    neighbours = {c: tuple(sorted(adjacency.neighbors(c))) for c in room_of}
+    groups = [presentation(adjacency.subgraph(cells), junctions) for cells in rooms]
+    return GroundRooms(room_of, neighbours, tuple(groups))
 
 
 def ground_cells(graph: SpatialGraph, depth_m: float = SHADOW_DEPTH_M) -> set[int]:

@@ -1,5 +1,5 @@
-"""Tunnel rooms (polyroute.tunnel_rooms): a stretch under a fixture becomes the first shortest
-walk of its homotopy class, checked against a brute force on grids and on every bundled graph."""
+"""Ground rooms (polyroute.ground_rooms): a stretch on the ground becomes the first shortest walk
+of its homotopy class, checked against a brute force on grids and on every bundled graph."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from polyroute.cables import random_walk
+from polyroute.ground_rooms import ground_cells, rooms_of
 from polyroute.locate import locator_for
 from polyroute.scene import available_scenes
 from polyroute.sequences import reduce_slack, reduce_slack_with_origin
-from polyroute.tunnel_rooms import ground_cells, rooms_of
 
 from conftest import taken
 
@@ -98,7 +98,7 @@ def test_a_room_stretch_is_the_first_shortest_walk_winding_the_same_way(size, ho
     hole = (min(hole[0], size - 2), min(hole[1], size - 2))
     adjacency, where, junctions = grid(size, hole)
     cells = set(where)
-    rooms = rooms_of(adjacency, cells, cells, junctions)
+    rooms = rooms_of(adjacency, cells, junctions)
     assert rooms.free == (True,)  # one hole: the group is the integers
     rng = np.random.default_rng(seed)
     walk = [int(rng.choice(sorted(cells)))]
@@ -111,20 +111,21 @@ def test_a_room_stretch_is_the_first_shortest_walk_winding_the_same_way(size, ho
     assert backward == rewritten[::-1]
 
 
-def test_a_stretch_between_cells_outside_the_room_keeps_its_side_of_the_hole():
-    # a 4 x 4 grid round (1, 1); the room is all of it but cells 0 and 3 (ground, not tunnel)
+def test_a_stretch_keeps_its_ends_and_its_side_of_the_hole():
+    # a 4 x 4 grid round (1, 1); cells 0 and 3 are not ground (a fixture below them)
     adjacency, where, junctions = grid(4, (1, 1))
-    cells = set(where)
-    rooms = rooms_of(adjacency, cells - {0, 3}, cells, junctions)
+    rooms = rooms_of(adjacency, set(where) - {0, 3}, junctions)
     south = [0, 4, 8, 12, 13, 14, 10, 6, 2, 3]  # down the west side, round to the east
     assert rooms.canonical(south, list(range(10)))[0] == [0, 4, 8, 9, 10, 6, 2, 3]
-    north = [0, 1, 2, 3]  # cells 0 and 3 stay, the room between them is the shortest
+    north = [0, 1, 2, 3]
     assert rooms.canonical(north, list(range(4)))[0] == north
-    # a loop from 0 round the hole and back stays; one that winds back contracts to 0
+    # a walk from 1 round the hole to 4 stays (the short way passes cell 0, outside the room);
+    # one that winds back contracts to its first cell
     around = [0, 1, 2, 6, 10, 9, 8, 4, 0]
     assert rooms.canonical(around, list(range(9)))[0] == around
     there_and_back = [0, 1, 2, 6, 2, 1, 0]
-    assert rooms.canonical(there_and_back, list(range(7))) == ([0], [0])
+    assert rooms.canonical(there_and_back, list(range(7))) == ([0, 1, 0], [0, 1, 6])
+    assert reduce_slack(there_and_back) == (0,)
 
 
 # --- every bundled graph ------------------------------------------------------------------------
@@ -174,6 +175,9 @@ def test_a_loop_that_contracts_in_a_room_is_removed(corpus, name, seed, steps):
         return
     k = in_room[int(rng.integers(len(in_room)))]
     loop = _contractible(g, rooms, walk[k], rng)
+    near = {c for j in g.junctions.junctions if any(v in j for v in walk[:k]) for c in j}
+    if (set(loop) - {walk[k]}) & (set(walk) | near):
+        return  # the junction rule may reach from the loop into the walk before it
     longer = [*walk[:k], *loop, *walk[k + 1 :]]
     reduced, first = reduce_slack_with_origin(longer, g.junctions)
     assert reduced == walk
@@ -254,4 +258,4 @@ def test_under_a_shelf_the_sides_of_a_short_post_stay_apart(tmp_path, cache_dir)
     assert south != north, "the two sides of the short post must differ"
     # no cell over the short post is ground, so no loop contracts over its top
     over = np.array([[0.0, 0.0, SHORT_POST_HEIGHT_M + 0.005]])
-    assert int(locator_for(g).locate(over)[0]) not in rooms.ground
+    assert int(locator_for(g).locate(over)[0]) not in ground_cells(g)
