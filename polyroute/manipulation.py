@@ -256,15 +256,20 @@ class _Run:
         for index in range(limit):
             if plan.cost == 0:
                 return "goal reached"
-            choice = choose_move(
-                plan,
-                self.graph,
-                current=current,
-                goal=self.goal,
-                memory=self.memory,
-                cable_height_m=self.height_m,
-                keep_out=self.keep_out,
-            )
+            try:
+                choice = choose_move(
+                    plan,
+                    self.graph,
+                    current=current,
+                    goal=self.goal,
+                    memory=self.memory,
+                    cable_height_m=self.height_m,
+                    keep_out=self.keep_out,
+                )
+            except ManipulationError as exc:
+                if not self.moves:
+                    raise  # the cable as given: the caller's input
+                return f"no move from where the simulated cable lies: {exc}"
             if choice is None:
                 return f"no move lowers the distance {plan.cost}"
             move = choice.move.symbolic
@@ -288,6 +293,8 @@ class _Run:
                 current = self._execute(index, choice.move.steps)
             except EncodingError as exc:
                 return f"the simulated cable could not be encoded: {exc}"
+            except ManipulationError as exc:  # a later step cannot grasp the cable as it lies
+                return f"no move from where the simulated cable lies: {exc}"
             except PolyrouteError as exc:
                 return f"the simulator failed: {exc}"
             plan = self.plan(tuple(current.vertices))

@@ -288,3 +288,23 @@ def test_roomy_search_breaks_ties_towards_the_lower_index(nist):
                     assert search.nearest(0, len(c), t, enough) == (t - 1, True)
                     found += 1
     assert found >= 3
+
+
+def test_a_simulated_cable_left_out_of_the_grippers_reach_stops_the_plan(nist):
+    # a stand-in simulator lays the cable wholly under a bridge deck after the first step: no
+    # sample is reachable from above, so the plan stops there with the reason
+    from test_memory import ScriptedSim
+
+    g = nist.graph
+    current = read_cable("meshes/nist_board/cables/current.csv")
+    goal = read_cable("meshes/nist_board/cables/goal.csv")
+    tunnel = next(v for v in range(g.n_cells) if g.is_tunnel(v) and not g.graspable_mask[v + 1])
+    centre = g.representative_point(tunnel, height_m=0.003)
+    under = np.array([centre - [0.002, 0, 0], centre + [0.002, 0, 0]])
+    assert not g.graspable_mask[encode(under, g).sample_vertices + 1].any()
+    edit = plan_route(encode(current, g), encode(goal, g), graph=g)
+    sim = ScriptedSim([current, under])
+    plan = manipulation_plan(edit, g, current_points=current, goal_points=goal, simulator=sim)
+    assert len(plan.moves) == 1 and not plan.reached_goal
+    assert plan.stopped.startswith("no move from where the simulated cable lies")
+    assert "reachable from above" in plan.stopped
