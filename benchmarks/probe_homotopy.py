@@ -31,7 +31,7 @@ from polyroute.decomposition import auto_backend, decompose  # noqa: E402
 from polyroute.encoding import encode  # noqa: E402
 from polyroute.errors import PolyrouteError  # noqa: E402
 from polyroute.graph import SpatialGraph, build_graph  # noqa: E402
-from polyroute.ground_rooms import Presentation, presentation  # noqa: E402
+from polyroute.junction_group import Presentation, presentation  # noqa: E402
 from polyroute.scene import WorkCell, available_scenes, load_scene  # noqa: E402
 
 
