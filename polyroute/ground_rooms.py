@@ -6,10 +6,10 @@ junctions: the junction rule of :func:`polyroute.sequences.reduce_slack` leaves 
 (docs/encoding.md, "Ground rooms"). Here each such stretch becomes the shortest walk of its
 homotopy class on the ground.
 
-- A cell is *ground* when no fixture material lies straight below any of its points: it meets
-  the upward shadow of no fixture piece (the hull of the piece and its copy lifted past the work
-  volume; :meth:`~polyroute.decomposition.base.ConvexCell.overlaps`, which errs towards
-  overlap, so a doubtful cell is not ground). The space under a shelf or a leaning bar is
+- A cell is *ground* when no fixture material lies straight below any of its points: it shares
+  no ball deeper than :data:`SHADOW_DEPTH_M` with the upward shadow of any fixture piece (the
+  hull of the piece and its copy lifted past the work volume; separating planes first, then the
+  deepest common point by linear programming). The space under a shelf or a leaning bar is
   ground; the space over a post, a clip or a shelf is not.
 - A *room* is a connected set of ground cells. Its *complex* has the room's cells as vertices,
   the graph edges among them, and the junctions among them as faces (a loop within a junction
@@ -282,6 +282,7 @@ def ground_cells(graph: SpatialGraph, depth_m: float = SHADOW_DEPTH_M) -> set[in
         s_lo, s_hi = shadow.bounds_m
         meets = ((lo < s_hi - depth_m) & (hi > s_lo + depth_m)).all(axis=1) & ground
         for c in np.flatnonzero(meets):
-            if cells[c].overlaps(shadow, depth_m):
+            cell = cells[c]
+            if cell.overlaps(shadow, depth_m) and cell.common_depth_m(shadow) > depth_m:
                 ground[c] = False
     return {int(c) for c in np.flatnonzero(ground)}

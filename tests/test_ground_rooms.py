@@ -259,3 +259,17 @@ def test_under_a_shelf_the_sides_of_a_short_post_stay_apart(tmp_path, cache_dir)
     # no cell over the short post is ground, so no loop contracts over its top
     over = np.array([[0.0, 0.0, SHORT_POST_HEIGHT_M + 0.005]])
     assert int(locator_for(g).locate(over)[0]) not in ground_cells(g)
+
+
+def test_common_depth_is_the_largest_ball_in_both_cells():
+    from itertools import product
+
+    from polyroute.decomposition.base import ConvexCell
+
+    def box(lo, hi):
+        return ConvexCell.from_points(np.array(list(product(*zip(lo, hi, strict=True)))))
+
+    a = box((0, 0, 0), (1, 1, 1))
+    assert a.common_depth_m(box((0.8, 0, 0), (2, 1, 1))) == pytest.approx(0.1)
+    assert a.common_depth_m(box((0.2, 0.3, 0.1), (0.9, 0.6, 0.9))) == pytest.approx(0.15)
+    assert a.common_depth_m(box((2, 0, 0), (3, 1, 1))) < 0

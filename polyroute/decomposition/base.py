@@ -86,6 +86,20 @@ class ConvexCell:
             or _apart(other.equations, self.vertices_m, depth_m)
         )
 
+    def common_depth_m(self, other: ConvexCell) -> float:
+        """Radius of the largest ball inside both cells [m] (negative when they are apart).
+
+        The Chebyshev centre of the intersection, by linear programming (HiGHS): exact where
+        :meth:`overlaps` only errs towards overlap. The planes are unit normed.
+        """
+        from scipy.optimize import linprog
+
+        planes = np.vstack([self.equations, other.equations])
+        a_ub = np.column_stack([planes[:, :3], np.ones(len(planes))])
+        bounds = [(None, None)] * 3 + [(None, 1.0)]
+        result = linprog([0, 0, 0, -1], A_ub=a_ub, b_ub=-planes[:, 3], bounds=bounds)
+        return float(-result.fun) if result.status == 0 else -np.inf  # (never infeasible)
+
     def with_tunnel(self, is_tunnel: bool) -> ConvexCell:
         """A copy with the tunnel flag set."""
         return ConvexCell(
