@@ -24,6 +24,7 @@ import numpy as np
 from polyroute.encoding import Configuration, EncodeOptions, encode
 from polyroute.errors import EncodingError, ManipulationError, PolyrouteError
 from polyroute.graph import KeepOut, SpatialGraph
+from polyroute.manipulation_records import ManipulationPlan, ManipulationStep, PlannedMove
 from polyroute.moves import (
     CablePoint,
     MoveMemory,
@@ -33,9 +34,8 @@ from polyroute.moves import (
     fixture_clearance_m,
 )
 from polyroute.moves.points import GRIPPER_ROOM_M, end_grasp
-from polyroute.moves.symbolic import End, MoveKind, StepPhase
 from polyroute.routing import EditPlan, plan_route
-from polyroute.sequences import OUTSIDE, reduce_slack
+from polyroute.sequences import OUTSIDE
 
 __all__ = [
     "GRIPPER_ROOM_M",
@@ -52,108 +52,6 @@ __all__ = [
 
 #: Moves a plan does at most unless told otherwise (a plan that needs more is stopped).
 DEFAULT_MAX_MOVES = 40
-
-
-@dataclass(frozen=True, eq=False)
-class ManipulationStep:
-    """One pick and place.
-
-    Attributes:
-        name: ``"m<move>.<step>"`` (both from 1), unique in the plan.
-        move_index: index of the move in :attr:`ManipulationPlan.moves`.
-        kind: the move: ``end``, ``stretch`` or ``thread``.
-        phase: ``end``, ``stretch``, ``free_end``, ``thread`` or ``restore``.
-        pick: where the cable is grasped (on the simulated cable as the step starts, when the
-            plan was simulated; else as planned on the cable before the move).
-        pick_end: ``head`` or ``tail`` when the step grasps that end of the cable as it lies
-            when the step starts, else ``None``.
-        place: where the grasped point is put down.
-        via_m: world points the grasped point is carried through before the place, in order.
-        hold_m: world points on the kept elements that helper grippers may hold still.
-        predicted: the configuration the step should give (a walk).
-        predicted_distance: its edit distance to the goal.
-        executed: the configuration the simulated cable encodes as after the step, or ``None``.
-        tunnel: the step leads the cable through a tunnel cell or lays it into one.
-        description: one line for people.
-    """
-
-    name: str
-    move_index: int
-    kind: MoveKind
-    phase: StepPhase
-    pick: CablePoint
-    pick_end: End | None
-    place: PlacePoint
-    via_m: tuple[np.ndarray, ...]
-    hold_m: tuple[np.ndarray, ...]
-    predicted: tuple[int, ...]
-    predicted_distance: int
-    executed: tuple[int, ...] | None
-    tunnel: bool
-    description: str
-
-    @property
-    def as_predicted(self) -> bool | None:
-        """The executed configuration is the predicted one (``None`` when not simulated)."""
-        if self.executed is None:
-            return None
-        return reduce_slack(self.executed) == self.predicted
-
-
-@dataclass(frozen=True, eq=False)
-class PlannedMove:
-    """One move of a plan.
-
-    Attributes:
-        kind: ``end``, ``stretch`` or ``thread``.
-        end: the cable end it grasps (``head``/``tail``), ``None`` for a stretch re-lay.
-        start: the configuration it starts from.
-        distance: the edit distance to the goal there.
-        predicted: the configuration it should give.
-        predicted_distance: that configuration's distance to the goal.
-        n_steps: its pick and places.
-        why: why not the first-ranked move (empty when it is).
-    """
-
-    kind: MoveKind
-    end: End | None
-    start: tuple[int, ...]
-    distance: int
-    predicted: tuple[int, ...]
-    predicted_distance: int
-    n_steps: int
-    why: str
-
-
-@dataclass(frozen=True, eq=False)
-class ManipulationPlan:
-    """The moves and steps from the current cable towards the goal, in order.
-
-    Attributes:
-        edit_plan: the edit plan of the current configuration (the first move's).
-        current: the current cable.
-        moves: the moves.
-        steps: their pick and places.
-        final: the configuration after the last step (simulated when a simulator was given,
-            else predicted).
-        reached_goal: ``final`` is at distance 0 from the goal.
-        stopped: why the plan ends (``"goal reached"``, or what stopped it).
-        simulated: the steps were executed on a simulator.
-    """
-
-    edit_plan: EditPlan
-    current: Configuration
-    moves: tuple[PlannedMove, ...]
-    steps: tuple[ManipulationStep, ...]
-    final: tuple[int, ...]
-    reached_goal: bool
-    stopped: str
-    simulated: bool
-
-    @property
-    def n_steps(self) -> int:
-        """Number of pick-and-place steps."""
-        return len(self.steps)
 
 
 def manipulation_plan(
