@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING
 import networkx as nx
 import numpy as np
 
+from polyroute.decomposition.base import ConvexCell
 from polyroute.junction_group import Presentation, Word, inverse, presentation, times
 
 if TYPE_CHECKING:
@@ -59,7 +60,7 @@ class GroundRooms:
 
     Attributes:
         room_of: the room of every ground cell.
-        neighbours: the graph neighbours of every cell of a complex, sorted.
+        neighbours: the neighbours of every ground cell in its room, sorted.
         groups: per room, the group of its complex (the word of each directed edge).
     """
 
@@ -69,7 +70,7 @@ class GroundRooms:
     known: dict[tuple[int, int, int, Word], tuple[int, ...] | None] = field(
         default_factory=dict, repr=False
     )
-    reach: dict[tuple[int, int], dict[int, int]] = field(default_factory=dict, repr=False)
+    reach: dict[int, dict[int, int]] = field(default_factory=dict, repr=False)
 
     def __bool__(self) -> bool:
         return bool(self.room_of)
@@ -122,7 +123,7 @@ class GroundRooms:
         return stretch if walk is None else walk  # None: the search gave up, the stretch stays
 
     def _first_shortest(self, room: int, a: int, b: int, word: Word) -> tuple[int, ...] | None:
-        """The first shortest walk ``a .. b`` with ``word`` and inner cells in ``room``.
+        """The first shortest walk ``a .. b`` through ``room`` with ``word``.
 
         Its length comes from an A* search through (cell, word) states, guided by the hops left
         to ``b``; then a breadth-first search, neighbours in increasing order and states that
@@ -132,9 +133,7 @@ class GroundRooms:
         """
         if a == b and not word:
             return (a,)
-        hops = self._hops_to(room, b)
-        if a not in hops and a != b:
-            return None
+        hops = self._hops_to(b)
         length = self._shortest_length(room, a, b, word, hops)
         if length is None:
             return None
@@ -144,8 +143,8 @@ class GroundRooms:
         for depth in range(1, length + 1):
             following: list[tuple[int, Word]] = []
             for state in layer:
-                for reached in self._moves(room, state, b, start):
-                    if reached in parent or depth + hops.get(reached[0], length + 1) > length:
+                for reached in self._moves(room, state):
+                    if reached in parent or depth + hops[reached[0]] > length:
                         continue
                     parent[reached] = state
                     if depth == length and reached == (b, word):
@@ -156,17 +155,14 @@ class GroundRooms:
             layer = following
         return None
 
-    def _moves(self, room: int, state: tuple[int, Word], b: int, start: tuple[int, Word]):
-        """The states one step from ``state``: inner cells in ``room``, walks stop at ``b``."""
+    def _moves(self, room: int, state: tuple[int, Word]):
+        """The states one step from ``state`` (a cell of ``room`` and a word)."""
         u, w = state
-        if state is not start and self.room_of.get(u) != room:
-            return  # an end cell outside the room: walks stop there
         letters = self.groups[room].words
         for v in self.neighbours[u]:
-            if v == b or self.room_of.get(v) == room:
-                moved = list(w)
-                times(moved, letters[(u, v)])
-                yield v, tuple(moved)
+            moved = list(w)
+            times(moved, letters[(u, v)])
+            yield v, tuple(moved)
 
     def _shortest_length(
         self, room: int, a: int, b: int, word: Word, hops: dict[int, int]
@@ -174,7 +170,7 @@ class GroundRooms:
         """Length of the shortest walk ``a .. b`` with ``word`` (A*; ``None``: gave up)."""
         start: tuple[int, Word] = (a, ())
         best = {start: 0}
-        queue = [(hops.get(a, 0), 0, 0, start)]
+        queue = [(hops[a], 0, 0, start)]
         count = 0
         while queue:
             _, depth, _, state = heapq.heappop(queue)
@@ -182,8 +178,8 @@ class GroundRooms:
                 return depth
             if best.get(state, depth) < depth:
                 continue
-            for reached in self._moves(room, state, b, start):
-                if reached[0] not in hops or best.get(reached, depth + 2) <= depth + 1:
+            for reached in self._moves(room, state):
+                if best.get(reached, depth + 2) <= depth + 1:
                     continue
                 best[reached] = depth + 1
                 count += 1
@@ -192,23 +188,21 @@ class GroundRooms:
                 return None
         return None
 
-    def _hops_to(self, room: int, b: int) -> dict[int, int]:
-        """Steps from each cell to ``b`` through cells of ``room`` (kept per room and end)."""
-        key = (room, b)
-        hops = self.reach.get(key)
+    def _hops_to(self, b: int) -> dict[int, int]:
+        """Steps from each cell of ``b``'s room to ``b`` (kept per end)."""
+        hops = self.reach.get(b)
         if hops is None:
             hops = {b: 0}
             queue = deque([b])
             while queue:
                 v = queue.popleft()
-                for u in self.neighbours.get(v, ()):
-                    if u not in hops and (v == b or self.room_of.get(v) == room):
+                for u in self.neighbours[v]:
+                    if u not in hops:
                         hops[u] = hops[v] + 1
-                        if self.room_of.get(u) == room:
-                            queue.append(u)
+                        queue.append(u)
             if len(self.reach) >= _KNOWN_MAX:
                 self.reach.clear()
-            self.reach[key] = hops
+            self.reach[b] = hops
         return hops
 
 
@@ -222,18 +216,18 @@ def _unwound(parent: dict, state: tuple[int, Word]) -> tuple[int, ...]:
     return tuple(walk[::-1])
 
 
-def _aligned(inner: Sequence[int], sequence: Sequence[int], i: int, j: int) -> list[int]:
-    """Increasing positions in ``i..j`` for the elements of ``inner`` (at most ``j + 1 - i``).
+def _aligned(walk: Sequence[int], sequence: Sequence[int], i: int, j: int) -> list[int]:
+    """Increasing positions in ``i..j`` for the elements of ``walk`` (at most ``j + 1 - i``).
 
     ``i`` first, then the next position holding the same cell, if one is left with room for the
     elements after it, else the next position.
     """
     positions: list[int] = []
-    for k, cell in enumerate(inner):
+    for k, cell in enumerate(walk):
         if not positions:
             positions.append(i)
             continue
-        lo, hi = positions[-1] + 1, j - (len(inner) - 1 - k)
+        lo, hi = positions[-1] + 1, j - (len(walk) - 1 - k)
         same = next((p for p in range(lo, hi + 1) if sequence[p] == cell), lo)
         positions.append(same)
     return positions
@@ -258,7 +252,10 @@ def rooms_of(
         key=lambda cells: cells[0],
     )
     room_of = {c: r for r, cells in enumerate(rooms) for c in cells}
-    neighbours = {c: tuple(sorted(adjacency.neighbors(c))) for c in room_of}
+    neighbours = {
+        c: tuple(sorted(v for v in adjacency.neighbors(c) if room_of.get(v) == r))
+        for c, r in room_of.items()
+    }
     groups = [presentation(adjacency.subgraph(cells), junctions) for cells in rooms]
     return GroundRooms(room_of, neighbours, tuple(groups))
 
@@ -273,8 +270,6 @@ def ground_cells(graph: SpatialGraph, depth_m: float = SHADOW_DEPTH_M) -> set[in
     hi = np.array([c.vertices_m.max(axis=0) for c in cells])
     reach_m = float(np.ptp(np.vstack([lo, hi]) @ up)) + 1.0
     ground = np.ones(len(cells), dtype=bool)
-    from polyroute.decomposition.base import ConvexCell
-
     for _, piece in graph.fixture_pieces:
         shadow = ConvexCell.from_points(
             np.vstack([piece.vertices_m, piece.vertices_m + reach_m * up])

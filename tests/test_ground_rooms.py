@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_sequences import _closed_walk
 
 from polyroute.cables import random_walk
 from polyroute.ground_rooms import ground_cells, rooms_of
@@ -150,11 +151,7 @@ def _contractible(graph, rooms, start: int, rng) -> list[int]:
     around = [j for j in graph.junctions.junctions if out[-1] in j and set(j) <= cells]
     if around:
         junction = set(around[int(rng.integers(len(around)))])
-        sub = graph.graph.subgraph(junction)
-        ring = [out[-1]]
-        for _ in range(int(rng.integers(1, 5))):
-            ring.append(int(rng.choice(sorted(sub.neighbors(ring[-1])))))
-        ring += nx.shortest_path(sub, ring[-1], out[-1])[1:]
+        ring = _closed_walk(graph, junction, out[-1], rng, steps=4)
     else:
         ring = [out[-1], int(rng.choice(sorted(graph.neighbors(out[-1])))), out[-1]]
     return out + ring[1:] + out[::-1][1:]
