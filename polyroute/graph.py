@@ -62,6 +62,12 @@ class KeepOut:
         return float(np.hypot(p_board_m[0] - self.centre_board_m[0],
                               p_board_m[1] - self.centre_board_m[1]))  # fmt: skip
 
+    def outside(self, points_board_m: np.ndarray) -> np.ndarray:
+        """Whether each board-frame point of ``(N, 2+)`` lies on or out of the disk's rim."""
+        p = np.asarray(points_board_m, dtype=float).reshape(-1, np.shape(points_board_m)[-1])
+        c = np.asarray(self.centre_board_m)
+        return np.hypot(p[:, 0] - c[0], p[:, 1] - c[1]) >= self.radius_m
+
     def free_along(
         self, p_board_m: np.ndarray, along: int, bounds: tuple[float, float]
     ) -> list[float]:

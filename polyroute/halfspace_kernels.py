@@ -60,7 +60,7 @@ _SUMMARY_SIGNATURE = f"{_I1}({_I1}, boolean)"
 _PAIRS_SIGNATURE = f"void({_F2}, {_I1}, {_I1}, {_F3}, {_I1}, {_I1}, {_F1})"
 _CLEARANCE_ONE_SIGNATURE = f"float64(float64, float64, float64, {_F3}, {_I1}, {_F1}, float64)"
 _ROOMY_SIGNATURE = (
-    f"Tuple((int64, boolean))({_F2}, {_I1}, boolean[::1], {_F1}, int64, int64, int64, float64, "
+    f"Tuple((int64, boolean))({_F2}, boolean[::1], {_F1}, int64, int64, int64, float64, "
     f"{_F3}, "
     f"{_I1}, {_F1}, float64)"
 )
@@ -286,8 +286,7 @@ def clearance(
 @njit(_ROOMY_SIGNATURE, cache=True, nogil=True)
 def nearest_roomy(
     points: np.ndarray,
-    labels: np.ndarray,
-    label_ok: np.ndarray,
+    eligible: np.ndarray,
     known: np.ndarray,
     lo: int,
     hi: int,
@@ -300,7 +299,7 @@ def nearest_roomy(
 ) -> tuple[int, bool]:
     """The eligible point of ``[lo, hi)`` nearest ``target`` whose clearance is ``>= enough_m``.
 
-    Point ``k`` is eligible when ``label_ok[labels[k] + 1]`` (labels are vertices, ``-1`` and up).
+    Point ``k`` is eligible when ``eligible[k]``.
 
     Returns ``(index, True)``; the lower index on a tie. Without such a point, ``(index, False)``
     for the eligible point with the largest clearance (the lowest index on a tie), and
@@ -316,7 +315,7 @@ def nearest_roomy(
     for d in range(reach + 1):
         for side in range(2 if d > 0 else 1):
             k = target - d if side == 0 else target + d
-            if k < lo or k >= hi or not label_ok[labels[k] + 1]:
+            if k < lo or k >= hi or not eligible[k]:
                 continue
             if np.isnan(known[k]):
                 known[k] = clearance_one(
@@ -326,7 +325,7 @@ def nearest_roomy(
                 return k, True
     best = -1
     for k in range(lo, hi):
-        if label_ok[labels[k] + 1] and (best < 0 or known[k] > known[best]):
+        if eligible[k] and (best < 0 or known[k] > known[best]):
             best = k
     return best, False
 

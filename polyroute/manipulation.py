@@ -255,7 +255,7 @@ class _Run:
             if step.pick_end is not None:  # the end as it lies now
                 if config is None:
                     config = _encoded(sim, self.graph, self.encode_options)
-                pick, _ = end_grasp(config, self.graph, step.pick_end)
+                pick, _ = end_grasp(config, self.graph, step.pick_end, keep_out=self.keep_out)
             name = f"m{index + 1}.{k + 1}"
             try:
                 run = run_step(

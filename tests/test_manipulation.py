@@ -258,12 +258,15 @@ def test_next_action(nist):
 
 
 def _clearance_by_numpy(graph, points):
-    # every fixture piece whose top reaches the point counts; its value is the largest plane value
+    # every fixture piece whose top is less than 6 mm (cable radius + finger clearance) below
+    # the point counts, as its column seen from above (its faces that do not face down); its
+    # value is the largest plane value
     values = []
     for _, piece in graph.fixture_pieces:
-        v = (points @ piece.equations[:, :3].T + piece.equations[:, 3]).max(axis=1)
+        up = piece.equations[piece.equations[:, 2] >= -1e-6]
+        v = (points @ up[:, :3].T + up[:, 3]).max(axis=1)
         top = piece.vertices_m[:, 2].max()
-        values.append(np.where(top > points[:, 2] - 1e-4, v, np.inf))
+        values.append(np.where(top > points[:, 2] - 0.006, v, np.inf))
     return np.min(values, axis=0)
 
 
@@ -284,7 +287,7 @@ def test_roomy_search_matches_its_definition(nist, seed, lo, width, target, enou
     g = nist.graph
     config, _ = random_pair(g, seed)
     ok = g.graspable_mask
-    search = _RoomySearch(g, config.samples_m, config.sample_vertices, ok)
+    search = _RoomySearch(g, config.samples_m, ok[config.sample_vertices + 1])
     enough = enough_mm / 1000
     k, roomy = search.nearest(lo, lo + width, target, enough)
     n = len(config.samples_m)
@@ -321,7 +324,7 @@ def test_roomy_search_breaks_ties_towards_the_lower_index(nist):
             if ok[t - 1 : t + 2].all() and np.isfinite(c[t - 1 : t + 2]).all():
                 if c[t] < min(c[t - 1], c[t + 1]):
                     enough = (c[t] + min(c[t - 1], c[t + 1])) / 2
-                    search = _RoomySearch(g, config.samples_m, config.sample_vertices, None)
+                    search = _RoomySearch(g, config.samples_m, None)
                     assert search.nearest(0, len(c), t, enough) == (t - 1, True)
                     found += 1
     assert found >= 3

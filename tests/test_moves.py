@@ -217,7 +217,13 @@ def test_points_of_the_steps(loaded_scenes, name, with_goal_points):
                     if step.pick_end is None and k == 0:  # a planned pick: reachable
                         assert not g.is_tunnel(step.pick.vertex) and step.pick.vertex >= 0
                     if step.place.source == "goal cable" and step.place.vertex >= 0:
-                        assert locate(step.place.position_m[None])[0] == step.place.vertex
+                        # in the element's cell, or in a cell the goal's stretch of that element
+                        # passes (a reduced element holds its slack's cells)
+                        got = locate(step.place.position_m[None])[0]
+                        stretch = {int(v) for e, (a, b) in enumerate(goal.spans)
+                                   if goal.vertices[e] == step.place.vertex
+                                   for v in goal.sample_vertices[a:b]}  # fmt: skip
+                        assert got == step.place.vertex or got in stretch
                     if step.phase == "stretch":
                         assert step.pick_end is None
                 first = realised.steps[0]
@@ -226,15 +232,21 @@ def test_points_of_the_steps(loaded_scenes, name, with_goal_points):
 
 
 def assert_end_grasp(g, cable, sample, end):
-    """``sample`` is the reachable sample nearest ``end`` within reach with room, if any."""
+    """``sample`` is the reachable sample nearest ``end`` with room within reach; else the one
+    nearest with room within a quarter of the cable; else a reachable one within reach."""
     arc = cable.arc_length_m
     tip = 0 if end == "head" else len(arc) - 1
-    near = np.flatnonzero(np.abs(arc - arc[tip]) <= END_REACH_M)
-    near = near[g.graspable_mask[cable.sample_vertices[near] + 1]]
-    assert sample in near
-    roomy = near[fixture_clearance_m(g, cable.samples_m[near]) >= GRIPPER_ROOM_M]
-    if len(roomy):
-        assert sample == roomy[np.argmin(np.abs(roomy - tip))]
+    reachable = g.graspable_mask[cable.sample_vertices + 1]
+    roomy = reachable & (fixture_clearance_m(g, cable.samples_m) >= GRIPPER_ROOM_M)
+    from_tip = np.abs(arc - arc[tip])
+    for within in (END_REACH_M, max(END_REACH_M, 0.25 * arc[-1])):
+        found = np.flatnonzero(roomy & (from_tip <= within + 1e-12))
+        if len(found):
+            assert sample == found[np.argmin(np.abs(found - tip))]
+            return
+    near = np.flatnonzero(reachable & (from_tip <= END_REACH_M))
+    if len(near):
+        assert sample in near
 
 
 def _one_element_free_end_cases(g, *, tries: int, seed: int = 0):

@@ -35,7 +35,7 @@ from polyroute.cables import portal_point
 from polyroute.encoding import Configuration
 from polyroute.errors import ManipulationError
 from polyroute.graph import KeepOut, SpatialGraph
-from polyroute.moves.outside import kept_out_place
+from polyroute.moves.outside import kept_out_cell_place, kept_out_place, round_disk
 from polyroute.moves.points import (
     GRIPPER_ROOM_M,
     CablePoint,
@@ -53,6 +53,9 @@ from polyroute.transforms import inverse, transform_points
 VIA_SPACING_M = 0.02
 #: Via points are dropped where the path without them stays this close to them [m].
 VIA_TOLERANCE_M = 0.003
+#: A place moved out of the robot base's disk keeps this much more than the cable's height
+#: (centre line) to every fixture piece [m].
+PLACE_CLEARANCE_M = 0.002
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,7 +160,7 @@ class _Realiser:
     ) -> None:
         self.move, self.graph, self.current, self.variant = move, graph, current, variant
         self.height_m, self.keep_out, self.arms = height_m, keep_out, arms
-        self.grasp = Graspable(current, graph)
+        self.grasp = Graspable(current, graph, keep_out)
         self.places = GoalPlaces(graph, goal, move.reversed)
         self.points = goal is not None and len(self.places.spans) == len(move.goal)
         if self.points:
@@ -197,6 +200,9 @@ class _Realiser:
                 if step.phase != "restore":
                     via = (*self._retrace(step, pick.sample), *via)
         place = self._kept_out(place)
+        if self.keep_out is not None:
+            via = round_disk(self.graph, pick.position_m, tuple(via), place.position_m,
+                             self.keep_out)  # fmt: skip
         via = _simplified(pick.position_m, via, place.position_m)
         return MoveStep(
             step.phase, pick, pick_end, place, via, holds, step.result, step.distance, tunnel
@@ -214,11 +220,10 @@ class _Realiser:
         vertex = int(c.sample_vertices[k])
         end: End = "head" if head else "tail"
         if vertex == OUTSIDE or self.graph.graspable_mask[vertex + 1]:
-            pick, arc_m = end_grasp(c, self.graph, end)
+            pick, arc_m = end_grasp(c, self.graph, end, keep_out=self.keep_out)
             return pick, end, arc_m
         order = range(n) if head else range(n - 1, -1, -1)
-        mask = self.graph.graspable_mask
-        inward = next((i for i in order if mask[c.sample_vertices[i] + 1]), k)
+        inward = next((i for i in order if self.grasp.eligible[i]), k)
         arc = abs(float(c.arc_length_m[inward] - c.arc_length_m[k]))
         return cable_point(c, inward), None, arc
 
@@ -413,17 +418,27 @@ class _Realiser:
         return PlacePoint(point, None, vertex, "cell")
 
     def _kept_out(self, place: PlacePoint) -> PlacePoint:
-        """An outside place in the keep-out disk moved out of it beside the same cell, or as is.
+        """A place in the keep-out disk moved out of it, in the same cell; or as is.
 
-        See :func:`polyroute.moves.outside.kept_out_place`.
+        An outside place slides along its wall beside the same cell
+        (:func:`polyroute.moves.outside.kept_out_place`), a place in a cell moves to the
+        nearest point of that cell out of the disk with room for the fingers
+        (:func:`~polyroute.moves.outside.kept_out_cell_place`).
         """
         keep_out = self.keep_out
-        if keep_out is None or place.vertex != OUTSIDE:
+        if keep_out is None:
             return place
         graph = self.graph
         p_board = transform_points(inverse(graph.T_world_board), place.position_m[None])[0]
         if keep_out.distance_m(p_board) >= keep_out.radius_m:
             return place
+        if place.vertex != OUTSIDE:
+            point = kept_out_cell_place(
+                graph, place.position_m, place.vertex, keep_out,
+                clear_m=self.height_m + PLACE_CLEARANCE_M, room_m=GRIPPER_ROOM_M,
+            )  # fmt: skip
+            return place if point is None else PlacePoint(point, place.tangent, place.vertex,
+                                                           place.source)  # fmt: skip
         if self.variant:
             # a retry after a miss: a slide along the wall can need more cable than the move
             # has to spare and pull the rest of it along; the place the plan meant is kept

@@ -1,4 +1,7 @@
-"""Outside places out of a robot base's disk, beside the cell the cable comes in by.
+"""Places and carried paths out of a robot base's disk (:class:`KeepOut`).
+
+Places in a cell move within it (:func:`kept_out_cell_place`), a carried path goes round the
+disk (:func:`round_disk`).
 
 An end placed beside the board makes the cable enter the work volume through the cell behind
 the place (the goal's neighbour of ``-1``). Slid along its wall out of a :class:`KeepOut` disk
@@ -15,6 +18,7 @@ import numpy as np
 from polyroute.errors import EncodingError
 from polyroute.graph import KeepOut, SpatialGraph
 from polyroute.locate import locator_for
+from polyroute.moves.points import fixture_clearance_m
 from polyroute.transforms import inverse, transform_points
 
 #: Candidate places along the wall line are this far apart [m].
@@ -65,3 +69,116 @@ def _cells_behind(graph: SpatialGraph, points_board: np.ndarray) -> np.ndarray |
         return locator_for(graph).locate(world)
     except EncodingError:
         return None  # a point inside a fixture deeper than the perception tolerance
+
+
+#: Rings of candidate places out of the disk: this far beyond its rim, and apart [m].
+RING_STEP_M = 0.005
+#: Candidate places on each ring are this many degrees apart.
+RING_STEP_DEG = 10.0
+
+
+def kept_out_cell_place(
+    graph: SpatialGraph,
+    position_m: np.ndarray,
+    vertex: int,
+    keep_out: KeepOut,
+    *,
+    clear_m: float,
+    room_m: float,
+) -> np.ndarray | None:
+    """A place in cell ``vertex`` out of ``keep_out``, near ``position_m`` (world frame).
+
+    Candidates lie on rings about the disk's centre (every :data:`RING_STEP_M` beyond the rim,
+    every :data:`RING_STEP_DEG`), at ``position_m``'s height; those in the cell with at least
+    ``clear_m`` to every fixture piece (:func:`fixture_clearance_m`) count, those with
+    ``room_m`` first, nearest ``position_m`` first. ``position_m`` itself when it is out of the
+    disk; ``None`` when no candidate counts.
+    """
+    T_board_world = inverse(graph.T_world_board)
+    p = transform_points(T_board_world, np.asarray(position_m, dtype=float)[None])[0]
+    if keep_out.distance_m(p) >= keep_out.radius_m:
+        return np.asarray(position_m, dtype=float)
+    lo, hi = graph.work_bounds_board
+    c = np.asarray(keep_out.centre_board_m)
+    corners = np.array([[x, y] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])])
+    reach = float(np.linalg.norm(corners - c, axis=1).max())
+    radii = keep_out.radius_m + np.arange(RING_STEP_M, reach + RING_STEP_M, RING_STEP_M)
+    angles = np.deg2rad(np.arange(0.0, 360.0, RING_STEP_DEG))
+    ring = np.stack(np.meshgrid(radii, angles, indexing="ij"), axis=-1).reshape(-1, 2)
+    xy = c + ring[:, :1] * np.column_stack([np.cos(ring[:, 1]), np.sin(ring[:, 1])])
+    board = np.column_stack([xy, np.full(len(xy), p[2])])
+    board = board[((board[:, :2] >= lo[:2]) & (board[:, :2] <= hi[:2])).all(axis=1)]
+    world = transform_points(graph.T_world_board, board)
+    world = world[graph.cells[vertex].contains(world)]
+    if not len(world):
+        return None
+    clearance = fixture_clearance_m(graph, world)
+    order = np.argsort(np.linalg.norm(world - position_m, axis=1), kind="stable")
+    for enough in (room_m, clear_m):
+        fit = order[clearance[order] >= enough]
+        if len(fit):
+            return world[fit[0]]
+    return None
+
+
+#: Via points are kept this far beyond the disk's rim [m].
+RIM_MARGIN_M = 0.005
+#: A path led round the disk has a point on its rim every this many degrees.
+ARC_STEP_DEG = 10.0
+
+
+def round_disk(
+    graph: SpatialGraph,
+    start_m: np.ndarray,
+    via_m: tuple[np.ndarray, ...],
+    end_m: np.ndarray,
+    keep_out: KeepOut,
+) -> tuple[np.ndarray, ...]:
+    """``via_m`` with the path from ``start_m`` to ``end_m`` kept out of ``keep_out``.
+
+    The carried point of a move goes through its via points (world frame); over the robot's
+    base the arm would fold on itself. Via points in the disk move out radially to
+    :data:`RIM_MARGIN_M` beyond the rim, and a leg whose straight line crosses the disk goes
+    round it along the rim (the shorter way). The ends stay as they are.
+    """
+    T_board_world = inverse(graph.T_world_board)
+    path = transform_points(T_board_world, np.array([start_m, *via_m, end_m], dtype=float))
+    c = np.asarray(keep_out.centre_board_m, dtype=float)
+    rim = keep_out.radius_m + RIM_MARGIN_M
+    inner = path[1:-1]
+    offset = inner[:, :2] - c
+    r = np.linalg.norm(offset, axis=1)
+    inside = r < keep_out.radius_m
+    if inside.any():
+        direction = np.where(r[:, None] > 1e-9, offset / np.maximum(r, 1e-9)[:, None], [1.0, 0.0])
+        inner[inside, :2] = c + rim * direction[inside]
+    out: list[np.ndarray] = []
+    for k in range(len(path) - 1):
+        if k > 0:
+            out.append(path[k])  # a via point
+        out.extend(_arc_between(path[k], path[k + 1], c, rim, keep_out.radius_m))
+    return tuple(transform_points(graph.T_world_board, np.array(out))) if out else ()
+
+
+def _arc_between(
+    a: np.ndarray, b: np.ndarray, centre: np.ndarray, rim_m: float, radius_m: float
+) -> list[np.ndarray]:
+    """Points on the circle of ``rim_m`` leading from ``a`` to ``b`` round the disk (board frame).
+
+    None when the straight leg keeps out of the disk of ``radius_m``. Heights are interpolated.
+    """
+    ab = b[:2] - a[:2]
+    t = float(np.clip((centre - a[:2]) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0))
+    if np.linalg.norm(a[:2] + t * ab - centre) >= radius_m:
+        return []
+    ta = np.arctan2(*(a[:2] - centre)[::-1])
+    tb = np.arctan2(*(b[:2] - centre)[::-1])
+    sweep = (tb - ta + np.pi) % (2 * np.pi) - np.pi  # the shorter way round
+    n = int(np.ceil(abs(np.degrees(sweep)) / ARC_STEP_DEG))
+    out = []
+    for k in range(1, n):
+        theta = ta + sweep * k / n
+        z = a[2] + (b[2] - a[2]) * k / n
+        out.append(np.array([centre[0] + rim_m * np.cos(theta),
+                             centre[1] + rim_m * np.sin(theta), z]))  # fmt: skip
+    return out

@@ -16,10 +16,12 @@ from typing import Any
 
 import numpy as np
 
+from polyroute.decomposition.base import stack_halfspaces
 from polyroute.encoding import Configuration, unit_tangents
 from polyroute.errors import ManipulationError
-from polyroute.graph import SpatialGraph
+from polyroute.graph import KeepOut, SpatialGraph
 from polyroute.lazy import lazy_module
+from polyroute.transforms import inverse, transform_points
 
 #: Clearance to the fixtures a pick point should have so that open fingers fit around it [m].
 GRIPPER_ROOM_M = 0.02
@@ -115,7 +117,7 @@ class GoalPlaces:
             else:
                 spans, samples = list(goal.spans), goal.samples_m
             vertices = goal.sample_vertices[::-1] if goal_reversed else goal.sample_vertices
-            room = _RoomySearch(graph, samples, vertices, None)
+            room = _RoomySearch(graph, samples, None)
             cache[key] = (graph, spans, samples, vertices, room, unit_tangents(samples))
         _, self.spans, self.samples, self.vertices, self._room, self._tangents = cache[key]
 
@@ -158,24 +160,42 @@ def cable_point(config: Configuration, sample: int) -> CablePoint:
 
 
 def _piece_planes(graph: SpatialGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Half-spaces of the fixture pieces (padded), their counts and the pieces' top heights."""
-    if "piece planes and tops" not in graph.derived:
-        planes, counts = graph.piece_planes
+    """Half-spaces of the fixture pieces' columns (padded), their counts and the pieces' tops.
+
+    A gripper comes down from above, so what it can meet of a piece is the piece and everything
+    under it: the column (the piece without its downward-facing faces). A point under a bridge
+    deck is inside the deck's column, clearance <= 0, as the fingers see it
+    (:mod:`polyroute.motion.fingers`).
+    """
+    if "piece columns and tops" not in graph.derived:
+        equations = [_column(p.equations) for _, p in graph.fixture_pieces]
+        planes, counts = stack_halfspaces(equations)
         tops = np.array([p.vertices_m[:, 2].max() for _, p in graph.fixture_pieces], dtype=float)
-        graph.derived["piece planes and tops"] = (planes, counts, tops)
-    return graph.derived["piece planes and tops"]  # type: ignore[return-value]
+        graph.derived["piece columns and tops"] = (planes, counts, tops)
+    return graph.derived["piece columns and tops"]  # type: ignore[return-value]
 
 
-#: Pieces whose top is more than this below a point do not count for its clearance [m].
-_TOP_BELOW_M = 1e-4
+def _column(equations: np.ndarray) -> np.ndarray:
+    """The rows ``a . x + d <= 0`` of a convex piece less those facing down (``a_z < 0``)."""
+    up = equations[equations[:, 2] >= -_FLAT_NORMAL_Z]
+    return np.ascontiguousarray(up)
+
+
+#: A face whose unit normal points down by less than this counts as a side face.
+_FLAT_NORMAL_Z = 1e-6
+
+#: Pieces whose top is more than this below a point do not count for its clearance: the
+#: cable's radius (the fingertips close at its bottom) and the fingers' clearance above a
+#: piece they pass over (:class:`polyroute.motion.CarryOptions`) [m].
+_TOP_BELOW_M = 0.003 + 0.003
 
 
 def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray:
     """Lower bound of each point's distance to the fixtures a gripper could touch there [m].
 
-    Pieces whose top lies below the point (the platform or deck a cable rests on) are not
-    counted: fingers closing around a cable lying on them do not reach down into them. ``inf``
-    where no piece counts.
+    A piece counts as its column (a gripper from above meets a deck's column before the deck),
+    and only when its top is less than :data:`_TOP_BELOW_M` below the point (a piece further
+    below is one the fingers pass over). ``inf`` where no piece counts.
     """
     planes, counts, tops = _piece_planes(graph)
     points = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 3))
@@ -187,28 +207,19 @@ def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray
 class _RoomySearch:
     """Finds samples of one cable with room for the gripper, computing clearances lazily.
 
-    Sample ``k`` is eligible when ``vertex_ok[vertices[k] + 1]`` (every sample without a mask).
+    Sample ``k`` is eligible when ``eligible[k]`` (every sample when ``None``).
     """
 
     def __init__(
-        self,
-        graph: SpatialGraph,
-        samples_m: np.ndarray,
-        vertices: np.ndarray,
-        vertex_ok: np.ndarray | None,
+        self, graph: SpatialGraph, samples_m: np.ndarray, eligible: np.ndarray | None
     ) -> None:
         samples_m = np.ascontiguousarray(samples_m, dtype=float)
-        if vertex_ok is None:
-            vertex_ok = np.ones(len(graph.cells) + 1, dtype=bool)
+        if eligible is None:
+            eligible = np.ones(len(samples_m), dtype=bool)
         #: clearance of each sample, NaN until computed
         self.known = np.full(len(samples_m), np.nan)
         self._kernel = _kernels().nearest_roomy
-        self._head = (
-            samples_m,
-            np.ascontiguousarray(vertices, dtype=np.int64),
-            vertex_ok,
-            self.known,
-        )
+        self._head = (samples_m, np.ascontiguousarray(eligible, dtype=bool), self.known)
         self._tail = (*_piece_planes(graph), _TOP_BELOW_M)
 
     def nearest(self, lo: int, hi: int, target: int, enough_m: float) -> tuple[int, bool]:
@@ -221,24 +232,37 @@ _kernels: Callable[[], Any] = lazy_module("polyroute.halfspace_kernels")
 
 
 class Graspable:
-    """Samples of the current cable that a gripper coming from above can reach."""
+    """Samples of the current cable that a gripper coming from above can reach.
 
-    def __init__(self, config: Configuration, graph: SpatialGraph) -> None:
-        self.config, self.graph = config, graph
-        self.vertex_ok = graph.graspable_mask
-        self.room = _RoomySearch(graph, config.samples_m, config.sample_vertices, self.vertex_ok)
+    A sample is graspable when its cell is open from above (:attr:`SpatialGraph.graspable_mask`)
+    and, with a ``keep_out`` disk (a robot base's), it lies out of the disk: the arm folds on
+    itself over its own base.
+    """
+
+    def __init__(
+        self, config: Configuration, graph: SpatialGraph, keep_out: KeepOut | None = None
+    ) -> None:
+        self.config, self.graph, self.keep_out = config, graph, keep_out
+        self.eligible = graph.graspable_mask[config.sample_vertices + 1]
+        if keep_out is not None:
+            self.eligible = self.eligible & keep_out.outside(
+                transform_points(inverse(graph.T_world_board), config.samples_m)
+            )
+        self.room = _RoomySearch(graph, config.samples_m, self.eligible)
         self._samples: np.ndarray | None = None
 
     @property
     def samples(self) -> np.ndarray:
         """Indices of the graspable samples, increasing."""
         if self._samples is None:
-            mask = self.vertex_ok[self.config.sample_vertices + 1]
-            self._samples = np.flatnonzero(mask)
+            self._samples = np.flatnonzero(self.eligible)
             if not len(self._samples):
+                disk = self.keep_out
                 raise ManipulationError(
                     "no sample of the cable lies in a cell reachable from above"
-                )
+                    + ("" if disk is None else f" and {disk.radius_m * 1e3:.0f} mm or more "
+                       "from the robot base's axis")
+                )  # fmt: skip
         return self._samples
 
     def best_near(self, a: int, b: int, target: int, *, enough_m: float) -> int:
@@ -263,8 +287,7 @@ class Graspable:
 
     def nearest(self, sample: int) -> int:
         """The graspable sample nearest ``sample`` (the earlier one on a tie)."""
-        vertices = self.config.sample_vertices
-        if 0 <= sample < len(vertices) and self.vertex_ok[vertices[sample] + 1]:
+        if 0 <= sample < len(self.eligible) and self.eligible[sample]:
             return sample
         k = int(np.searchsorted(self.samples, sample))
         options = self.samples[max(k - 1, 0) : k + 1]
@@ -276,19 +299,37 @@ END_REACH_M = 0.03
 
 
 def end_grasp(
-    config: Configuration, graph: SpatialGraph, end: str, *, reach_m: float = END_REACH_M
+    config: Configuration,
+    graph: SpatialGraph,
+    end: str,
+    *,
+    reach_m: float = END_REACH_M,
+    keep_out: KeepOut | None = None,
 ) -> tuple[CablePoint, float]:
     """Where to grasp the cable's ``end`` (``head`` or ``tail``), and its arc length from it.
 
-    The graspable sample nearest the end within ``reach_m`` of arc length that has room for
-    open fingers (:data:`GRIPPER_ROOM_M`), else the one there with the most room; the nearest
-    graspable sample when none lies that close (the end is under a deck).
+    The graspable sample (:class:`Graspable`, out of ``keep_out``) nearest the end within
+    ``reach_m`` of arc length that has room for open fingers (:data:`GRIPPER_ROOM_M`); else the
+    one nearest the end with room within a quarter of the cable (an end under a deck, hard by a
+    post or over the robot's base is pulled from further in); else the one within ``reach_m``
+    with the most room, else the nearest graspable sample.
     """
-    grasp = Graspable(config, graph)
+    grasp = Graspable(config, graph, keep_out)
     arc, n = config.arc_length_m, len(config.samples_m)
+    far_m = max(reach_m, 0.25 * float(arc[-1]))
     if end == "head":
-        lo, hi, target = 0, int(np.searchsorted(arc, arc[0] + reach_m, side="right")), 0
+        target = 0
+        lo, hi = 0, int(np.searchsorted(arc, arc[0] + reach_m, side="right"))
+        far = (0, int(np.searchsorted(arc, arc[0] + far_m, side="right")))
     else:
-        lo, hi, target = int(np.searchsorted(arc, arc[-1] - reach_m, side="left")), n, n - 1
-    k = grasp.best_near(lo, hi, target, enough_m=GRIPPER_ROOM_M)
+        target = n - 1
+        lo, hi = int(np.searchsorted(arc, arc[-1] - reach_m, side="left")), n
+        far = (int(np.searchsorted(arc, arc[-1] - far_m, side="left")), n)
+    k, roomy = grasp.room.nearest(lo, hi, target, GRIPPER_ROOM_M)
+    if not roomy:
+        k_far, roomy_far = grasp.room.nearest(*far, target, GRIPPER_ROOM_M)
+        if roomy_far:
+            k = k_far
+    if k < 0:
+        k = grasp.nearest(target)
     return cable_point(config, k), abs(float(arc[k] - arc[target]))

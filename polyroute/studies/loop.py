@@ -217,7 +217,8 @@ def closed_loop(
                 pick = step.pick_m
                 if step.pick_end is not None and steps:  # the end as it lies now
                     lies = encode(sim.cable_points(), graph)
-                    pick = end_grasp(lies, graph, step.pick_end)[0].position_m
+                    grasp, _ = end_grasp(lies, graph, step.pick_end, keep_out=context.keep_out)
+                    pick = grasp.position_m
                 holds = step.hold_m
                 try:
                     result = run_step(
