@@ -1,40 +1,50 @@
-"""Kinematic cable engine: a pick and place does what it says.
+"""Kinematic cable engine: a pick and place does what it says, or says why it cannot.
 
 The paper's assumption made explicit, and the deterministic reference the physics is compared
 against. The cable is an inextensible rope, a polyline of nodes about ``segment_m`` apart, moved
 quasi-statically (2.5-D: it lies on the board or on fixture tops, it is lifted only where the
 gripper holds it up); everything happens in the board frame (the board top is ``z = 0``):
 
-- **Fixtures** are the convex fixture pieces, inflated by the cable radius: a node centre outside
-  them keeps the cable outside the fixtures. A piece standing on the board and taller than
-  ``tall_m`` is *tall* (a post, a clip wall, a bridge leg); one standing on the board and lower
-  is *low* (a clip base); one with free space under it is a *deck* (a bridge deck).
+- **Fixtures** are the convex fixture pieces, inflated by the cable radius (their planes,
+  within their bounds grown by the radius): a node centre outside them keeps the cable outside
+  the fixtures. A piece standing on the board and taller than ``tall_m`` is *tall* (a post, a
+  clip wall, a bridge leg); one standing on the board and lower is *low* (a clip base); one
+  with free space under it is a *deck* (a bridge deck).
+- **Invariants**, after every gripper step and every settle: the grasped node is at the
+  gripper's point; no segment is longer than ``1 + max_strain`` rest lengths; no node and no
+  point of a segment is more than ``max_node_depth_m`` into an inflated piece. ``trace``
+  records them (:class:`KinematicTrace`).
 - **Reset** resamples the polyline to the node count of its length and settles it.
 - **Pick and place** grasps the node nearest the pick point (moved onto the nearest point of the
-  polyline), carries it along the gripper path in steps of at most ``step_m``, and after each
-  step drags the rest minimally: outward from the grasp, a node farther than the rest length
-  from its inner neighbour is pulled to the rest length (slack never pushes; a lifted node
-  hangs under its neighbour), then pushed out of the inflated fixtures and above the board.
-  Held nodes (``hold_m``) never move; the rope between a held node and the grasp, once taut,
-  holds the grasp back (``place_error_m``). With a place tangent the next nodes are laid along
-  it where free. The grippers hold on while the cable settles, then let go.
+  polyline) and carries it along the gripper path in steps of at most ``step_m``, exactly at
+  the gripper's point. A path that carries the cable into a fixture is refused before anything
+  moves (a gripper cannot do it). After each step the rest follows: outward from the grasp, a
+  node farther than the rest length from its inner neighbour is pulled to the rest length
+  (slack never pushes; a lifted node hangs under its neighbour), then *placed*: moved to the
+  nearest point within the rest length of that neighbour that is outside the inflated pieces,
+  above the board, with the segment between them clear (it slides round a fixture instead of
+  being pushed through it). Held nodes (``hold_m``) never move; when the rope between a held
+  node and the grasp is too short to go on, the gripper stops there (``place_error_m``). With
+  a place tangent the next nodes are laid along it where free. The grippers hold on while the
+  cable settles, then let go.
 - **Settle** drops every node to its support (the board, a low piece's top, a deck's top when
   the node is above it); nodes over a tall piece slide off it horizontally first, a run of
   them to one side; then sets the segments back to the rest length along the cable from the
-  grasp outward and relaxes them with the nodes and segment midpoints pushed out of the
-  inflated fixtures. A node left in an inflated fixture or a segment through a fixture is a
-  :class:`~polyroute.sim.base.SimulationError` naming the fixture.
+  grasp outward, relaxes them, and places every node again outward from the grasp. A cable
+  that breaks an invariant even so is a :class:`~polyroute.sim.base.SimulationError` naming
+  the fixture; never silently.
 
-The gripper path is the MuJoCo engine's (:mod:`polyroute.motion.footprints`): lift, transfer above
-the fixtures near the path, lower; a place under a fixture is reached through its passage; via
-points replace the transfer. ``sim_time_s`` is the path length over the gripper speed. The
+The gripper path is the modelled gripper's (:func:`polyroute.motion.plan_carry`) or the robot's
+(:meth:`KinematicCableSimulator.execute` takes any :class:`~polyroute.motion.GripperMotion`).
+``sim_time_s`` is the motion's duration (its length over the gripper speed when untimed). The
 numba kernels (:mod:`polyroute.sim.kinematic_kernels`) load on the first simulator built.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -76,9 +86,18 @@ class KinematicOptions:
         settle_rounds: drops of one settle, each followed by a relaxation.
         relax_iterations: most relaxation sweeps after a drop.
         length_tol_m: a relaxation stops once every segment is this close to rest [m].
-        max_node_depth_m: a settled node deeper than this in an inflated fixture is an error
-            [m].
+        max_node_depth_m: the most a node centre or a segment may go into an inflated fixture
+            piece (the cable's surface into the fixture) [m]: a gripper path going deeper is
+            refused, the drag and the settle keep the cable within it, and a settled cable
+            beyond it is an error.
+        max_strain: the most a segment may be longer than its rest length, as a fraction: a
+            settled cable beyond it is an error.
+        taut_strain: the most the rope between the grasp and a held node may stretch while it
+            is pulled taut, as a fraction: beyond, the gripper stops there.
         grid_cell_m: cell size of the grid that finds the fixtures near a point [m].
+        trace: record the invariants of every drag step and settle of each call in
+            :attr:`KinematicCableSimulator.trace` (a :class:`KinematicTrace`); off, the kernels
+            skip the measuring.
     """
 
     segment_m: float = 0.0045
@@ -90,7 +109,62 @@ class KinematicOptions:
     relax_iterations: int = 15
     length_tol_m: float = 1e-4
     max_node_depth_m: float = 5e-4
+    max_strain: float = 0.02
+    taut_strain: float = 0.01
     grid_cell_m: float = 0.01
+    trace: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicTrace:
+    """The cable's invariants after every drag step, lay and settle of one simulator call.
+
+    One row per event, in order: each gripper step of the drag (``"drag"``), the lay along the
+    place tangent (``"lay"``), each settle (``"settle"``).
+
+    Attributes:
+        phase: (S,) what each row follows: ``"drag"``, ``"lay"`` or ``"settle"``.
+        grasp_offset_m: (S,) distance from the grasped node to the gripper's point [m] (0 after
+            a reset or a plain settle).
+        strain: (S,) largest segment length over the rest length, less 1.
+        node_depth_m: (S,) deepest node centre in an inflated fixture piece [m].
+        segment_depth_m: (S,) deepest point of a segment (its nodes included) in an inflated
+            fixture piece [m].
+        fixture: (S,) the fixture of that deepest point (``""``: none).
+    """
+
+    phase: tuple[str, ...]
+    grasp_offset_m: np.ndarray
+    strain: np.ndarray
+    node_depth_m: np.ndarray
+    segment_depth_m: np.ndarray
+    fixture: tuple[str, ...]
+
+    @classmethod
+    def from_rows(
+        cls, phase: Sequence[str], rows: np.ndarray, names: Sequence[str]
+    ) -> KinematicTrace:
+        """A trace from the kernels' ``(S, TRACE_COLUMNS)`` rows (see ``measure``).
+
+        ``names``: the fixture of each piece.
+        """
+        rows = np.asarray(rows, dtype=float).reshape(-1, 7)
+        columns = (rows[:, c].copy() for c in (0, 1, 3, 4))
+        fixture = tuple(names[int(k)] if k >= 0 else "" for k in rows[:, 6])
+        return cls(tuple(phase), *columns, fixture)
+
+    def worst(self) -> dict[str, float]:
+        """The largest grasp offset [m], strain and node and segment depths [m] over all rows."""
+        if not self.phase:
+            return dict.fromkeys(
+                ("grasp_offset_m", "strain", "node_depth_m", "segment_depth_m"), 0.0
+            )
+        return {
+            "grasp_offset_m": float(self.grasp_offset_m.max()),
+            "strain": float(self.strain.max()),
+            "node_depth_m": float(self.node_depth_m.max()),
+            "segment_depth_m": float(self.segment_depth_m.max()),
+        }
 
 
 class KinematicCableSimulator(ModelledGripper):
@@ -134,6 +208,8 @@ class KinematicCableSimulator(ModelledGripper):
             [piece for _, piece in fixture_pieces], self._T_board_world, radius, self.kinematic
         )
         self._k = _kernels()
+        self.trace: KinematicTrace | None = None
+        self._rows: list[tuple[str, np.ndarray]] = []
         self._nodes: np.ndarray | None = None
         self._rest_m = 0.0
         self._length_m = 0.0
@@ -173,7 +249,8 @@ class KinematicCableSimulator(ModelledGripper):
         if settle:
             pinned = np.zeros(len(nodes), dtype=np.bool_)
             self._k.push_all(self._nodes, pinned, *self._geometry, self._radius)
-            self._settle(pinned, anchor=segments // 2)
+            with self._traced():
+                self._settle(pinned, anchor=segments // 2)
         return SimResult(0.0, time.perf_counter() - start, settle, 0.0)
 
     def pick_and_place(
@@ -220,41 +297,64 @@ class KinematicCableSimulator(ModelledGripper):
     def execute(self, motion: GripperMotion, *, hold_m: Sequence[np.ndarray] = ()) -> SimResult:
         """Grasp the cable nearest the motion's first knot, carry it along the motion, release.
 
-        The grasped node follows the knots in steps of at most ``step_m``; the nodes nearest
-        ``hold_m`` are held still meanwhile (one on the grasped node is left out). With a place
-        tangent the next nodes are laid along it where free; the grippers hold on while the
-        cable settles, then let go.
+        The grasped node is at the gripper's point at every step of at most ``step_m``; the
+        nodes nearest ``hold_m`` are held still meanwhile (one on the grasped node is left out).
+        When the rope between the grasp and a held node is too short to go on, the gripper
+        stops there, lets go and the cable settles (``place_error_m``: how far short). With a
+        place tangent the next nodes are laid along it where free; the grippers hold on while
+        the cable settles, then let go. A refused move leaves the cable as it was.
 
         Raises:
-            SimulationError: no cable yet, malformed points, or the settled cable passes
-                through a fixture.
+            SimulationError: no cable yet; malformed points; the gripper path enters a fixture
+                (carries the cable's surface more than ``max_node_depth_m`` into it: the
+                message names the fixture and the point, world frame); a node behind the grasp
+                cannot follow without going through a fixture; or the settled cable breaks the
+                invariants (see :meth:`_check`).
         """
         nodes = self._require_cable()
         start = time.perf_counter()
-        to_board = self._T_board_world
+        to_board, o, k = self._T_board_world, self.kinematic, self._k
         holds = [_board_point(to_board, h, "hold_m") for h in hold_m]
         path = np.ascontiguousarray(transform_points(to_board, motion.carry_m))
         segment, t, grasp_point, pick_error = nearest_on_polyline(nodes, path[0])
         grasp = segment + 1 if t >= 0.5 else segment
         path[0] = grasp_point
-        tangent = None
-        if motion.place_tangent is not None:
-            tangent = to_board[:3, :3] @ motion.place_tangent
         pinned = np.zeros(len(nodes), dtype=np.bool_)
         for hold in holds:
-            k = int(np.argmin(np.linalg.norm(nodes - hold, axis=1)))
-            pinned[k] = k != grasp
-        nodes[grasp] = grasp_point
-        k, geometry, radius, rest = self._k, self._geometry, self._radius, self._rest_m
-        step = self.kinematic.step_m
-        walked = k.drag(nodes, grasp, path, step, pinned, rest, *geometry, radius)
-        flat = None if tangent is None else np.array([tangent[0], tangent[1], 0.0])
-        if flat is not None and np.linalg.norm(flat) > 1e-9:
-            flat /= np.linalg.norm(flat)
-            k.lay(nodes, grasp, flat, self.kinematic.lay_nodes, pinned, rest, *geometry, radius)
-        place_error = float(np.linalg.norm(nodes[grasp] - path[-1]))
-        pinned[grasp] = True  # the grippers hold on until the rest lies still, then let go
-        self._settle(pinned, anchor=grasp)
+            held = int(np.argmin(np.linalg.norm(nodes - hold, axis=1)))
+            pinned[held] = held != grasp
+        rest = self._rest_m
+        fixtures = (*self._geometry, self._radius, o.max_node_depth_m, o.taut_strain)
+        before = nodes.copy()
+        with self._traced():
+            try:
+                self._check_path(path)
+                nodes[grasp] = grasp_point
+                steps = _step_count(path, o.step_m) if o.trace else 0
+                trace = np.full((steps, k.TRACE_COLUMNS), np.nan)
+                walked, outcome, node, piece = k.drag(
+                    nodes, grasp, path, o.step_m, pinned, rest, *fixtures, trace
+                )
+                self._rows += [("drag", row) for row in trace if np.isfinite(row[0])]
+                if outcome == k.CAUGHT:
+                    what = f"node {node} behind the grasp cannot follow the gripper without "
+                    self._fail(piece, nodes[node], what + "going through it")
+                flat = np.zeros(3)
+                if motion.place_tangent is not None and outcome == k.DONE:
+                    flat = (to_board[:3, :3] @ motion.place_tangent) * [1.0, 1.0, 0.0]
+                if np.linalg.norm(flat) > 1e-9:
+                    flat = flat / np.linalg.norm(flat)
+                    k.lay(nodes, grasp, flat, o.lay_nodes, pinned, rest, *fixtures)
+                    self._record("lay", grasp, path[-1])
+                place_error = float(np.linalg.norm(nodes[grasp] - path[-1]))
+                pinned[grasp] = True  # the grippers hold on until the rest lies still, then let go
+                self._settle(pinned, anchor=grasp, held=(grasp, nodes[grasp].copy()))
+                if outcome == k.HALTED:  # let go where the gripper stopped, the holds held
+                    pinned[grasp] = False
+                    self._settle(pinned, anchor=grasp)
+            except SimulationError:
+                nodes[:] = before
+                raise
         return SimResult(
             sim_time_s=motion.duration_s(self.options.gripper_speed_m_s)
             if motion.time_s is not None
@@ -271,7 +371,8 @@ class KinematicCableSimulator(ModelledGripper):
         """Drop and relax the cable (``max_time_s`` is ignored: a settle takes no time)."""
         self._require_cable()
         start = time.perf_counter()
-        self._settle(np.zeros(len(self._nodes), dtype=np.bool_), anchor=len(self._nodes) // 2)
+        with self._traced():
+            self._settle(np.zeros(len(self._nodes), dtype=np.bool_), anchor=len(self._nodes) // 2)
         return SimResult(0.0, time.perf_counter() - start, True, 0.0)
 
     def cable_points(self) -> np.ndarray:
@@ -289,8 +390,36 @@ class KinematicCableSimulator(ModelledGripper):
             raise SimulationError("no cable in the simulator yet: call reset(points) first")
         return self._nodes
 
-    def _settle(self, pinned: np.ndarray, *, anchor: int) -> None:
-        """Drop and relax, then exact rest lengths outward from node ``anchor``; check."""
+    def _record(self, phase: str, grasp: int = -1, point: np.ndarray | None = None) -> None:
+        """With ``trace`` on, measure the invariants now (``grasp`` held at ``point``)."""
+        if not self.kinematic.trace:
+            return
+        row = np.zeros(self._k.TRACE_COLUMNS)
+        self._k.measure(self._nodes, self._rest_m, *self._geometry, row)
+        if grasp >= 0 and point is not None:
+            row[0] = float(np.linalg.norm(self._nodes[grasp] - point))
+        self._rows.append((phase, row))
+
+    @contextmanager
+    def _traced(self) -> Iterator[None]:
+        """With ``trace`` on, keep the rows recorded meanwhile as :attr:`trace`, also on error."""
+        self._rows = []
+        try:
+            yield
+        finally:
+            if self.kinematic.trace:
+                phases = [phase for phase, _ in self._rows]
+                rows = np.array([row for _, row in self._rows]).reshape(-1, self._k.TRACE_COLUMNS)
+                self.trace = KinematicTrace.from_rows(phases, rows, self._names)
+            self._rows = []
+
+    def _settle(
+        self, pinned: np.ndarray, *, anchor: int, held: tuple[int, np.ndarray] | None = None
+    ) -> None:
+        """Drop and relax, then exact rest lengths outward from node ``anchor``; check.
+
+        ``held``: the grasped node and the gripper's point, for the trace.
+        """
         o = self.kinematic
         self._k.settle(
             self._nodes,
@@ -303,27 +432,52 @@ class KinematicCableSimulator(ModelledGripper):
             o.settle_rounds,
             o.relax_iterations,
             o.length_tol_m,
+            o.max_node_depth_m,
+            o.taut_strain,
         )
+        self._record("settle", *(held or ()))
         self._check()
 
     def _check(self) -> None:
-        """Raise when a node is in an inflated fixture or a segment passes through a fixture.
+        """Raise unless the cable keeps the invariants.
 
-        Segments are tested every millimetre (at least at their quarter points): a stretched
-        one across a thin wall is caught wherever it crosses.
+        No node centre and no point of a segment deeper than ``max_node_depth_m`` in an
+        inflated fixture piece (the cable's surface that far into the fixture), no segment
+        longer than ``1 + max_strain`` times the rest length.
         """
-        nodes = self._nodes
+        nodes, o = self._nodes, self.kinematic
         depth, which, piece = self._k.deepest(nodes, *self._geometry)
-        if depth > self.kinematic.max_node_depth_m:
+        if depth > o.max_node_depth_m:
             self._fail(piece, nodes[which], f"node {which} is {depth * 1e3:.2f} mm in")
-        steps = np.diff(nodes, axis=0)
-        count = max(int(np.linalg.norm(steps, axis=1).max() / 1e-3), 3) + 1
-        f = np.arange(1, count) / count
-        samples = (nodes[:-1, None, :] + f[None, :, None] * steps[:, None, :]).reshape(-1, 3)
-        depth, which, piece = self._k.deepest(np.ascontiguousarray(samples), *self._geometry)
-        if depth > self._radius:
-            segment = which // (count - 1)
-            self._fail(piece, samples[which], f"segment {segment} passes through it")
+        row = np.zeros(self._k.TRACE_COLUMNS)
+        self._k.measure(nodes, self._rest_m, *self._geometry, row)
+        strain, strained, _, depth, segment, piece = row[1:]
+        if depth > o.max_node_depth_m:
+            middle = 0.5 * (nodes[int(segment)] + nodes[int(segment) + 1])
+            self._fail(int(piece), middle, f"segment {int(segment)} is {depth * 1e3:.2f} mm in")
+        if strain > o.max_strain:
+            at = int(strained)
+            world = transform_points(self.T_world_board, nodes[at : at + 1])[0]
+            raise SimulationError(
+                f"the kinematic cable is stretched: segment {at} near "
+                f"{np.round(world, 4).tolist()} m (world frame) is {strain:.1%} over its rest "
+                f"length (at most {o.max_strain:.0%})"
+            )
+
+    def _check_path(self, path: np.ndarray) -> None:
+        """Raise when the gripper path (board frame) carries the cable into a fixture."""
+        tol = self.kinematic.max_node_depth_m
+        leg, t, piece, depth = self._k.path_entry(path, tol, *self._geometry)
+        if leg < 0:
+            return
+        point = path[leg] + t * (path[leg + 1] - path[leg])
+        world = transform_points(self.T_world_board, point[None])[0]
+        raise SimulationError(
+            f"the gripper path enters fixture {self._names[piece]!r} at "
+            f"{np.round(world, 4).tolist()} m (world frame): leg {leg} of the motion carries the "
+            f"cable's surface {depth * 1e3:.1f} mm into it (at most {tol * 1e3:.1f} mm); a "
+            "gripper cannot move the cable through a fixture, the motion needs a free path"
+        )
 
     def _fail(self, piece: int, point_board: np.ndarray, what: str) -> None:
         world = transform_points(self.T_world_board, point_board[None])[0]
@@ -352,7 +506,8 @@ def _fixture_arrays(
         )
         for p in pieces
     ]  # n_board = R_board_world n_world
-    for i, (vertices, equations) in enumerate(zip(corners, raw, strict=True)):
+    for i, (vertices, faces) in enumerate(zip(corners, raw, strict=True)):
+        equations = _with_bounds(faces, vertices)
         normals, offsets = equations[:, :3], equations[:, 3]
         z_min, z_max = float(vertices[:, 2].min()), float(vertices[:, 2].max())
         standing = z_min <= o.standing_m
@@ -372,6 +527,20 @@ def _fixture_arrays(
     info_array = np.array(info, dtype=float).reshape(-1, 5)
     geometry = tuple(np.ascontiguousarray(a) for a in (planes, box_array, index, grid))
     return geometry, (np.ascontiguousarray(foot), np.ascontiguousarray(info_array))
+
+
+def _with_bounds(equations: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """The ``(H, 4)`` half-spaces of a piece and those of its bounding box it lacks.
+
+    The piece is unchanged, but inflated by the radius the box faces cut off the far-reaching
+    corners of the inflated planes (a corner of a square turned 45 degrees reaches a radius
+    times 1.41 out): the inflated piece is the inflated planes within the inflated bounds
+    ``boxes``, every kernel's depth agrees with the box test before it.
+    """
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    bounds = np.vstack([np.column_stack([np.eye(3), -hi]), np.column_stack([-np.eye(3), lo])])
+    new = [b for b in bounds if not np.any(equations[:, :3] @ b[:3] > 1.0 - 1e-9)]
+    return np.vstack([equations, *new]) if new else equations
 
 
 def _outer_faces(
@@ -426,6 +595,13 @@ def _grid(boxes: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
     starts = len(cells) + 1 + np.cumsum([0] + [len(c) for c in cells])
     index = np.concatenate([starts, [k for c in cells for k in c]]).astype(np.int64)
     return index, np.array([lo[0], lo[1], 1.0 / cell_m, nx, ny], dtype=float)
+
+
+def _step_count(path: np.ndarray, step_m: float) -> int:
+    """Gripper steps of the drag along ``path`` (as the ``drag`` kernel makes them)."""
+    legs = np.diff(path, axis=0)
+    lengths = np.sqrt(legs[:, 0] * legs[:, 0] + legs[:, 1] * legs[:, 1] + legs[:, 2] * legs[:, 2])
+    return int(np.maximum(np.ceil(lengths / step_m), 1).sum())
 
 
 def _board_point(T_board_world: np.ndarray, value: Any, name: str) -> np.ndarray:
