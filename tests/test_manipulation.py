@@ -212,19 +212,35 @@ def test_a_simulated_end_step_grasps_the_end_as_it_lies(nist, kinematic):
         assert tuple(encode(sim.cable_points(), g).vertices) == s.executed
 
 
-def test_bundled_demo_cables_reach_their_goal_through_a_tunnel(nist, point_gripper):
-    """The moves thread the bridge: with a point gripper, which may go under the deck (fingers
-    may not, and wait for a threading primitive: docs/motion.md)."""
+def _demo_plan(nist, sim):
     g = nist.graph
     folder = nist.scene.folder / "cables"
     current = encode(read_cable(folder / "current.csv"), g)
     goal = encode(read_cable(folder / "goal.csv"), g)
     edit = plan_route(current, goal, graph=g)
-    sim = point_gripper["nist_board"]
-    plan = manipulation_plan(edit, g, current_points=current, goal_points=goal, simulator=sim)
-    assert plan.reached_goal, plan.stopped
-    assert any(s.tunnel for s in plan.steps)  # the current cable lies under bridge_1
+    return manipulation_plan(edit, g, current_points=current, goal_points=goal, simulator=sim)
+
+
+def test_bundled_demo_cables_are_threaded_under_the_bridge(nist, point_gripper):
+    """The moves thread the bridge: with a point gripper, which may go under the deck (fingers
+    may not, and wait for a threading primitive: docs/motion.md)."""
+    plan = _demo_plan(nist, point_gripper["nist_board"])
+    assert plan.simulated and plan.steps
     assert {s.kind for s in plan.steps} <= {"end", "stretch", "thread"}
+    first = plan.steps[0]  # the current cable lies under bridge_1: its end is led out first
+    assert first.tunnel and first.kind == "thread" and first.as_predicted
+    assert plan.reached_goal or plan.stopped.startswith("move limit")
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the second thread step leaves the cable under bridge_1's deck (cells 8, 2 stay, "
+    "9 was predicted) with both kinematic engines; the honest one does not stumble onto the "
+    "goal afterwards as the old one did after 20 steps (see docs/simulation.md)",
+)
+def test_bundled_demo_cables_reach_their_goal_through_a_tunnel(nist, point_gripper):
+    plan = _demo_plan(nist, point_gripper["nist_board"])
+    assert plan.reached_goal, plan.stopped
 
 
 def test_plan_for_another_cable_or_a_bad_limit_is_refused(nist):

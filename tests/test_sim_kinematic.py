@@ -143,10 +143,22 @@ def test_dragging_the_end_around_a_post_wraps_it_on_that_side(board, sim):
 def test_holds_keep_their_nodes_still_and_the_rope_holds_the_grasp_back(sim):
     sim.reset(OPEN_CABLE)
     points = sim.cable_points()
+    # node 66 is round the cable's corner (0.1, -0.17) from node 50: 16 segments of slack rope
+    # for a place 4 cm from it, lifted 2 cm on the way
+    result = sim.pick_and_place(points[50], FREE[1], hold_m=[points[66]])
+    after = sim.cable_points()
+    assert np.array_equal(after[66], points[66])
+    assert result.place_error_m < 1e-9  # the rope reaches: the place is made exactly
+    assert_lies_well(sim)
+    sim.reset(OPEN_CABLE)
+    points = sim.cable_points()
+    # node 30 is 20 segments back along the straight rope: taut already, so lifting node 50
+    # by the gripper's 2 cm would stretch it 2.4%; an inextensible rope stops the gripper
     result = sim.pick_and_place(points[50], FREE[1], hold_m=[points[30]])
     after = sim.cable_points()
     assert np.array_equal(after[30], points[30])
-    assert result.place_error_m < 1e-9  # 20 segments of rope reach
+    assert result.place_error_m > 0.03  # stopped in the lift, short of the place
+    assert np.linalg.norm(after[50] - after[30]) <= 20 * sim.segment_length_m * 1.01
     assert_lies_well(sim)
     sim.reset(OPEN_CABLE)
     points = sim.cable_points()

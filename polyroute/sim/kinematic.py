@@ -45,7 +45,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -66,105 +66,13 @@ from polyroute.sim.base import (
     evenly_spaced,
     finite_point,
 )
+from polyroute.sim.kinematic_fixtures import fixture_arrays
+from polyroute.sim.kinematic_records import KinematicOptions, KinematicTrace
 from polyroute.transforms import inverse, transform_points
 
 _kernels = lazy_module("polyroute.sim.kinematic_kernels")
 
-
-@dataclass(frozen=True)
-class KinematicOptions:
-    """Resolution and tolerances of the kinematic engine.
-
-    Attributes:
-        segment_m: rest length aimed at between two nodes [m]; a cable of length ``L`` gets
-            ``round(L / segment_m)`` segments (at least 2).
-        step_m: longest gripper move between two drags of the cable [m].
-        tall_m: a piece standing on the board and taller than this is tall: a cable dropped
-            on it slides off [m].
-        standing_m: a piece whose bottom is within this of the board stands on it [m].
-        lay_nodes: nodes laid along the place tangent after the grasp.
-        settle_rounds: drops of one settle, each followed by a relaxation.
-        relax_iterations: most relaxation sweeps after a drop.
-        length_tol_m: a relaxation stops once every segment is this close to rest [m].
-        max_node_depth_m: the most a node centre or a segment may go into an inflated fixture
-            piece (the cable's surface into the fixture) [m]: a gripper path going deeper is
-            refused, the drag and the settle keep the cable within it, and a settled cable
-            beyond it is an error.
-        max_strain: the most a segment may be longer than its rest length, as a fraction: a
-            settled cable beyond it is an error.
-        taut_strain: the most the rope between the grasp and a held node may stretch while it
-            is pulled taut, as a fraction: beyond, the gripper stops there.
-        grid_cell_m: cell size of the grid that finds the fixtures near a point [m].
-        trace: record the invariants of every drag step and settle of each call in
-            :attr:`KinematicCableSimulator.trace` (a :class:`KinematicTrace`); off, the kernels
-            skip the measuring.
-    """
-
-    segment_m: float = 0.0045
-    step_m: float = 0.001
-    tall_m: float = 0.01
-    standing_m: float = 0.001
-    lay_nodes: int = 3
-    settle_rounds: int = 1
-    relax_iterations: int = 15
-    length_tol_m: float = 1e-4
-    max_node_depth_m: float = 5e-4
-    max_strain: float = 0.02
-    taut_strain: float = 0.01
-    grid_cell_m: float = 0.01
-    trace: bool = False
-
-
-@dataclass(frozen=True, eq=False)
-class KinematicTrace:
-    """The cable's invariants after every drag step, lay and settle of one simulator call.
-
-    One row per event, in order: each gripper step of the drag (``"drag"``), the lay along the
-    place tangent (``"lay"``), each settle (``"settle"``).
-
-    Attributes:
-        phase: (S,) what each row follows: ``"drag"``, ``"lay"`` or ``"settle"``.
-        grasp_offset_m: (S,) distance from the grasped node to the gripper's point [m] (0 after
-            a reset or a plain settle).
-        strain: (S,) largest segment length over the rest length, less 1.
-        node_depth_m: (S,) deepest node centre in an inflated fixture piece [m].
-        segment_depth_m: (S,) deepest point of a segment (its nodes included) in an inflated
-            fixture piece [m].
-        fixture: (S,) the fixture of that deepest point (``""``: none).
-    """
-
-    phase: tuple[str, ...]
-    grasp_offset_m: np.ndarray
-    strain: np.ndarray
-    node_depth_m: np.ndarray
-    segment_depth_m: np.ndarray
-    fixture: tuple[str, ...]
-
-    @classmethod
-    def from_rows(
-        cls, phase: Sequence[str], rows: np.ndarray, names: Sequence[str]
-    ) -> KinematicTrace:
-        """A trace from the kernels' ``(S, TRACE_COLUMNS)`` rows (see ``measure``).
-
-        ``names``: the fixture of each piece.
-        """
-        rows = np.asarray(rows, dtype=float).reshape(-1, 7)
-        columns = (rows[:, c].copy() for c in (0, 1, 3, 4))
-        fixture = tuple(names[int(k)] if k >= 0 else "" for k in rows[:, 6])
-        return cls(tuple(phase), *columns, fixture)
-
-    def worst(self) -> dict[str, float]:
-        """The largest grasp offset [m], strain and node and segment depths [m] over all rows."""
-        if not self.phase:
-            return dict.fromkeys(
-                ("grasp_offset_m", "strain", "node_depth_m", "segment_depth_m"), 0.0
-            )
-        return {
-            "grasp_offset_m": float(self.grasp_offset_m.max()),
-            "strain": float(self.strain.max()),
-            "node_depth_m": float(self.node_depth_m.max()),
-            "segment_depth_m": float(self.segment_depth_m.max()),
-        }
+__all__ = ["KinematicCableSimulator", "KinematicOptions", "KinematicTrace"]
 
 
 class KinematicCableSimulator(ModelledGripper):
@@ -204,7 +112,7 @@ class KinematicCableSimulator(ModelledGripper):
         self._names = tuple(name for name, _ in fixture_pieces)
         radius = float(cable.radius_m)
         self._footprints = Footprints(fixture_pieces, self._T_board_world, radius)
-        self._geometry, self._shapes = _fixture_arrays(
+        self._geometry, self._shapes = fixture_arrays(
             [piece for _, piece in fixture_pieces], self._T_board_world, radius, self.kinematic
         )
         self._k = _kernels()
@@ -485,116 +393,6 @@ class KinematicCableSimulator(ModelledGripper):
             f"the kinematic cable cannot be kept out of fixture {self._names[piece]!r}: {what} "
             f"near {np.round(world, 4).tolist()} m (world frame)"
         )
-
-
-def _fixture_arrays(
-    pieces: Sequence[ConvexCell], T_board_world: np.ndarray, radius: float, o: KinematicOptions
-) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, np.ndarray]]:
-    """The kernels' geometry ``(planes, boxes, index, grid)`` and shapes ``(foot, info)``.
-
-    Board frame; see :mod:`polyroute.sim.kinematic_kernels`.
-    """
-    from scipy.spatial import ConvexHull
-
-    k = _kernels()
-    rows, feet, info, boxes = [], [], [], []
-    R, t = T_board_world[:3, :3], T_board_world[:3, 3]
-    corners = [transform_points(T_board_world, piece.vertices_m) for piece in pieces]
-    raw = [
-        np.column_stack(
-            [p.equations[:, :3] @ R.T, p.equations[:, 3] - p.equations[:, :3] @ R.T @ t]
-        )
-        for p in pieces
-    ]  # n_board = R_board_world n_world
-    for i, (vertices, faces) in enumerate(zip(corners, raw, strict=True)):
-        equations = _with_bounds(faces, vertices)
-        normals, offsets = equations[:, :3], equations[:, 3]
-        z_min, z_max = float(vertices[:, 2].min()), float(vertices[:, 2].max())
-        standing = z_min <= o.standing_m
-        keep = ~(standing & (normals[:, 2] < -0.99))  # the board is under a standing piece
-        outer = _outer_faces(i, vertices, equations, raw)
-        rows.append(np.column_stack([normals[keep], offsets[keep] - radius, outer[keep]]))
-        hull = ConvexHull(vertices[:, :2])
-        feet.append(hull.equations)
-        kind = (k.TALL if z_max - z_min > o.tall_m else k.LOW) if standing else k.DECK
-        cx, cy = vertices[hull.vertices, :2].mean(axis=0)
-        info.append((kind, z_max, 0.5 * (z_min + z_max), cx, cy))
-        boxes.append(np.concatenate([vertices.min(axis=0) - radius, vertices.max(axis=0) + radius]))
-    planes = _padded(rows, [0.0, 0.0, 0.0, -1.0, 0.0])
-    foot = _padded(feet, [0.0, 0.0, -1.0])
-    box_array = np.array(boxes, dtype=float).reshape(-1, 6)
-    index, grid = _grid(box_array, o.grid_cell_m)
-    info_array = np.array(info, dtype=float).reshape(-1, 5)
-    geometry = tuple(np.ascontiguousarray(a) for a in (planes, box_array, index, grid))
-    return geometry, (np.ascontiguousarray(foot), np.ascontiguousarray(info_array))
-
-
-def _with_bounds(equations: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """The ``(H, 4)`` half-spaces of a piece and those of its bounding box it lacks.
-
-    The piece is unchanged, but inflated by the radius the box faces cut off the far-reaching
-    corners of the inflated planes (a corner of a square turned 45 degrees reaches a radius
-    times 1.41 out): the inflated piece is the inflated planes within the inflated bounds
-    ``boxes``, every kernel's depth agrees with the box test before it.
-    """
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    bounds = np.vstack([np.column_stack([np.eye(3), -hi]), np.column_stack([-np.eye(3), lo])])
-    new = [b for b in bounds if not np.any(equations[:, :3] @ b[:3] > 1.0 - 1e-9)]
-    return np.vstack([equations, *new]) if new else equations
-
-
-def _outer_faces(
-    k: int, vertices: np.ndarray, equations: np.ndarray, pieces: list[np.ndarray]
-) -> np.ndarray:
-    """1.0 for each face of piece ``k`` on the fixture's surface, 0.0 for one others cover.
-
-    A face is covered when points just outside it (its centre and its corners pulled a fifth of
-    the way to the centre) all lie in other pieces: the next piece of a fixture cut in convex
-    parts. Board frame; ``pieces`` are every piece's ``(H, 4)`` half-spaces.
-    """
-    out = np.ones(len(equations))
-    others = [e for j, e in enumerate(pieces) if j != k]
-    if not others:
-        return out
-    for h, (normal, offset) in enumerate(zip(equations[:, :3], equations[:, 3], strict=True)):
-        face = vertices[np.abs(vertices @ normal + offset) < 1e-6]
-        if not len(face):
-            continue
-        centre = face.mean(axis=0)
-        probes = np.vstack([centre, face + 0.2 * (centre - face)]) + 1e-5 * normal
-        covered = np.zeros(len(probes), dtype=bool)
-        for e in others:
-            covered |= (probes @ e[:, :3].T + e[:, 3]).max(axis=1) <= 1e-9
-        out[h] = 0.0 if covered.all() else 1.0
-    return out
-
-
-def _padded(rows: list[np.ndarray], pad: list[float]) -> np.ndarray:
-    """(count, most rows, width) array of ``rows``, short ones padded with the row ``pad``."""
-    out = np.tile(
-        np.array(pad, dtype=float), (len(rows), max((len(r) for r in rows), default=1), 1)
-    )
-    for i, row in enumerate(rows):
-        out[i, : len(row)] = row
-    return out
-
-
-def _grid(boxes: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """``index`` (cell starts, then the pieces over each cell), ``(x0, y0, 1 / cell, nx, ny)``."""
-    if not len(boxes):
-        return np.array([2, 2], dtype=np.int64), np.array([0.0, 0.0, 1.0 / cell_m, 1.0, 1.0])
-    lo, hi = boxes[:, :2].min(axis=0), boxes[:, 3:5].max(axis=0)
-    nx, ny = (np.floor((hi - lo) / cell_m).astype(int) + 1).tolist()
-    cells: list[list[int]] = [[] for _ in range(nx * ny)]
-    for k, box in enumerate(boxes):
-        ix0, iy0 = ((box[:2] - lo) // cell_m).astype(int)
-        ix1, iy1 = ((box[3:5] - lo) // cell_m).astype(int)
-        for iy in range(iy0, min(iy1, ny - 1) + 1):
-            for ix in range(ix0, min(ix1, nx - 1) + 1):
-                cells[iy * nx + ix].append(k)
-    starts = len(cells) + 1 + np.cumsum([0] + [len(c) for c in cells])
-    index = np.concatenate([starts, [k for c in cells for k in c]]).astype(np.int64)
-    return index, np.array([lo[0], lo[1], 1.0 / cell_m, nx, ny], dtype=float)
 
 
 def _step_count(path: np.ndarray, step_m: float) -> int:
