@@ -3,9 +3,11 @@
 A node falls vertically to the highest support under it: the board (``z = radius``), the top
 of a low piece, the top of a deck it is above the middle of; a run of nodes over a tall piece
 slides off it sideways first, all to the side the cable passes. Then the segments are set back
-to the rest length outward from the anchor (the grasp), relaxed by Gauss-Seidel sweeps with the
-nodes pushed out of the pieces, and respaced once more, every node placed. Piece kinds in
-``info[k] = (kind, top, mid, cx, cy)``: :data:`LOW`, :data:`DECK`, :data:`TALL`. Board frame.
+to the rest length outward from the anchor (the grasp), relaxed under gravity (each sweep: the
+unsupported peaks fall a rest length, not below their support; Gauss-Seidel length
+constraints; nodes pushed out of the pieces), and respaced once more, every node placed. Piece
+kinds in ``info[k] = (kind, top, mid, cx, cy)``: :data:`LOW`, :data:`DECK`, :data:`TALL`. Board
+frame.
 """
 
 from __future__ import annotations
@@ -182,6 +184,39 @@ def _drop(
 
 
 @njit(nogil=True)
+def _fall(
+    nodes: np.ndarray,
+    pinned: np.ndarray,
+    planes: np.ndarray,
+    index: np.ndarray,
+    grid: np.ndarray,
+    foot: np.ndarray,
+    info: np.ndarray,
+    radius: float,
+    step: float,
+) -> None:
+    """Unsupported peaks of the rope fall by ``step`` [m], not below their support.
+
+    Gravity in the relaxation, for the nodes nothing holds up: a free node above its support
+    and not below a neighbour (a peak, or an end no lower than the node it hangs from). The
+    length sweep after it pulls the rope back to rest, so a strand stood up in a clip's slot
+    comes down a step per sweep and spreads along the slot, and a free end hanging beside a deck
+    swings down; a strand hanging from a support (a deck's edge) is held by it and stays.
+    """
+    n = len(nodes)
+    for i in range(n):
+        if pinned[i]:
+            continue
+        x, y, z = nodes[i, 0], nodes[i, 1], nodes[i, 2]
+        below = (i > 0 and nodes[i - 1, 2] > z) or (i < n - 1 and nodes[i + 1, 2] > z)
+        if below:
+            continue
+        support = _support(planes, index, grid, foot, info, x, y, z, radius)
+        if z > support:
+            nodes[i, 2] = max(z - step, support)
+
+
+@njit(nogil=True)
 def _lengths(nodes: np.ndarray, pinned: np.ndarray, rest: float, forward: bool) -> float:
     """One Gauss-Seidel sweep pulling every segment to ``rest``; returns the worst error."""
     n = len(nodes)
@@ -299,8 +334,9 @@ def settle(
     """``rounds`` times: drop every free node, respace, then relax up to ``iterations`` times.
 
     Respacing (:func:`_respace`) sets the segments back to ``rest`` along the cable's way from
-    ``anchor`` outward, so a dropped strand hangs from an edge again. A relaxation is a sweep
-    pulling every segment back to ``rest`` (alternating directions), then every node and
+    ``anchor`` outward, so a dropped strand hangs from an edge again. A relaxation is a fall of
+    every unsupported peak by ``rest`` (not below its support, :func:`_fall`), a sweep pulling every
+    segment back to ``rest`` (alternating directions), then every node and
     segment midpoint pushed out of the inflated pieces; it stops once every segment was within
     ``tol_m`` of ``rest`` and no midpoint needed a push. A last respacing makes the lengths
     exact and places every node: no node in an inflated piece, no segment more than ``tol``
@@ -312,6 +348,7 @@ def settle(
         _drop(nodes, pinned, planes, index, grid, foot, info, radius)
         _respace(nodes, pinned, anchor, rest, planes, boxes, index, grid, radius, tol, strain)
         for it in range(iterations):
+            _fall(nodes, pinned, planes, index, grid, foot, info, radius, rest)
             worst = _lengths(nodes, pinned, rest, it % 2 == 0)
             push_all(nodes, pinned, planes, boxes, index, grid, radius)
             pushed = _segments_out(nodes, pinned, planes, boxes, index, grid, radius)
