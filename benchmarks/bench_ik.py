@@ -184,7 +184,7 @@ def main() -> None:
 def pipeline_plans(n_random: int, keep_out=None):
     """The nist_board scene, its decomposition and a lazy (name, ManipulationPlan) iterator.
 
-    ``keep_out``: the robot's place keep-out (``robot.place_keep_out(T_world_board)``).
+    ``keep_out``: the robot's place keep-out (``robot.keep_out(T_world_board)``).
     """
     from polyroute.cable_files import read_cable
     from polyroute.decomposition import decompose
@@ -256,7 +256,7 @@ def motion_table(
     """Print one row per pipeline plan and the totals.
 
     ``keep_out``: the manipulation plans keep outside places out of the UR3's place keep-out
-    (``robot.place_keep_out``, as ``route --robot`` and ``demo`` do); ``False``: as before it.
+    (``robot.keep_out``, as ``route --robot`` and ``demo`` do); ``False``: as before it.
 
     ``compare``: the bundled goals are also planned with a uniform margin step (clearance levels
     ``(1.0,)``, the check before the levels), in the same run. ``budget_s``: no random pair is
@@ -269,7 +269,7 @@ def motion_table(
 
     base_scene = load_scene("nist_board")
     robot = UR3(T_world_base=base_scene.T_world_base)
-    disk = robot.place_keep_out(base_scene.T_world_board) if keep_out else None
+    disk = robot.keep_out(base_scene.T_world_board) if keep_out else None
     scene, dec, plans = pipeline_plans(n_random, keep_out=disk)
     world = CollisionWorld(robot, board=BoardSpec.from_scene(scene),
                            fixture_pieces=dec.fixture_pieces)  # fmt: skip

@@ -98,7 +98,7 @@ def manipulation_plan(
         cable_height_m: height of the cable's centre line above a cell floor [m].
         encode_options: options used when points must be encoded here.
         keep_out: the robot base's disk no outside place may fall in (e.g.
-            ``robot.place_keep_out(graph.T_world_board)``); ``None``: no robot is known and
+            ``robot.keep_out(graph.T_world_board)``); ``None``: no robot is known and
             outside places are just beyond the nearest side wall.
         arms: the arms that can grasp the cable (e.g. the scene's ``WorkCell.arms``): one
             carries each pick and place, the others hold the cable still at up to

@@ -141,7 +141,7 @@ def test_the_ur3_releases_a_front_place_once_it_is_kept_out(nist) -> None:
 
     scene, dec = nist.scene, nist.decomposition
     robot = UR3(T_world_base=scene.T_world_base)
-    keep_out = robot.place_keep_out(scene.T_world_board)
+    keep_out = robot.keep_out(scene.T_world_board)
     near = transform_points(scene.T_world_board, np.array([[0.0, -0.17, 0.003]]))[0]
     pick = Point(np.array([-0.06, -0.10, 0.003]), np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0))
     plain = nist.graph.outside_point(near)

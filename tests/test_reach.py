@@ -12,12 +12,12 @@ from types import SimpleNamespace
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_manipulation import random_pair
 
 from polyroute.graph import KeepOut
 from polyroute.moves.outside import kept_out_cell_place, round_disk
 from polyroute.moves.points import Graspable, end_grasp, fixture_clearance_m
 from polyroute.transforms import inverse, pose_matrix, transform_points
-from test_manipulation import random_pair
 
 
 def test_a_point_under_a_deck_has_no_room_for_the_fingers(nist) -> None:
@@ -67,12 +67,12 @@ def test_a_carried_path_goes_round_the_base(centre, radius_m, yaw, points) -> No
     via = round_disk(graph, world[0], tuple(world[1:-1]), world[-1], disk)
     path = transform_points(inverse(graph.T_world_board), np.array([world[0], *via, world[-1]]))
     sag = (radius_m + 0.005) * (1 - np.cos(np.deg2rad(5.0)))
-    for a, b in zip(path[:-1], path[1:]):
+    for a, b in zip(path[:-1], path[1:], strict=True):
         assert _segment_distance(a[:2], b[:2], c) >= radius_m - sag - 1e-9
     if len(path) > 2:
         assert disk.outside(path[1:-1]).all()
     clear = all(_segment_distance(a[:2], b[:2], c) >= radius_m for a, b in
-                zip(board[:-1], board[1:]))  # fmt: skip
+                zip(board[:-1], board[1:], strict=True))  # fmt: skip
     if clear:
         np.testing.assert_allclose(np.array(via).reshape(-1, 3), world[1:-1], atol=1e-12)
 
@@ -106,9 +106,10 @@ def test_a_place_in_the_disk_moves_within_its_cell(nist, cell_index, offset, rad
         xs, ys = (np.arange(lo[k], hi[k] + 1e-9, 0.005) for k in (0, 1))
         grid = np.array([[x, y, place[2]] for x in xs for y in ys])
         grid = grid[graph.cells[vertex].contains(grid)]
-        out = disk.outside(transform_points(inverse(graph.T_world_board), grid)) if len(grid) else []
-        roomy = fixture_clearance_m(graph, grid) >= 0.005 + 0.005 if len(grid) else []
-        assert not np.any(np.asarray(out) & np.asarray(roomy))
+        if len(grid):
+            out = disk.outside(transform_points(inverse(graph.T_world_board), grid))
+            roomy = fixture_clearance_m(graph, grid) >= 0.005 + 0.005
+            assert not np.any(out & roomy)
 
 
 @settings(max_examples=40, deadline=None)

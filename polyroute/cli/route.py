@@ -238,10 +238,10 @@ def format_robot(robot_plan: Any) -> str:
 def robot_keep_out(loaded: LoadedScene) -> Any:
     """The UR3 base's disk that outside places avoid (imports pinocchio), for the scene's base."""
     from polyroute.graph import KeepOut
-    from polyroute.robot.model import UR3_PLACE_KEEP_OUT_M
+    from polyroute.robot.model import UR3_KEEP_OUT_M
 
     scene = loaded.scene
-    return KeepOut.around(scene.T_world_base[:3, 3], UR3_PLACE_KEEP_OUT_M, scene.T_world_board)
+    return KeepOut.around(scene.T_world_base[:3, 3], UR3_KEEP_OUT_M, scene.T_world_board)
 
 
 def robot_follower(loaded: LoadedScene, progress: ProgressCallback = no_progress) -> Any:

@@ -34,11 +34,12 @@ DEFAULT_T_WORLD_BASE = np.array(
 
 #: Elbow-up, tool-down UR3 configuration in front of the base (base x axis) [rad].
 UR3_Q_HOME = np.array([0.0, -1.2, 1.5, -1.87, -np.pi / 2, 0.0])
-#: No outside place closer than this to the UR3's base axis [m]. Measured on the bundled board's
-#: front wall (``docs/robot.md``, "Outside places and the base"): releases 0.10-0.13 m from the
-#: axis fail (transfer line leaves the branch, or the lowered arm folds onto itself), random_9
-#: still folds at 0.15 and 0.17 m, and plans at 0.19 m.
-UR3_PLACE_KEEP_OUT_M = 0.19
+#: No grasp, place or carried path closer than this to the UR3's base axis [m]. With the tool
+#: pointing down at the cable's height, the home configuration's arm branch reaches from
+#: 0.21 m out to 0.55 m (measured along five rays over the bundled board, ``docs/robot.md``,
+#: "Reach"); the wrist-flipped branch only 0.16-0.35 m, and a held cable cannot be carried
+#: from one branch to the other.
+UR3_KEEP_OUT_M = 0.22
 
 
 def _coal() -> Any:
@@ -83,8 +84,8 @@ class RobotModel:
         q_home: a collision-free reference configuration, the first IK seed [rad].
         urdf_path: the URDF that was loaded.
         srdf_path: the SRDF whose ``disable_collisions`` filtered the self-collision pairs.
-        place_keep_out_m: radius about the base's z axis where no place is planned [m]
-            (:meth:`place_keep_out`); 0: none.
+        keep_out_m: radius about the base's z axis where no grasp, place or carried path is
+            planned [m] (:meth:`keep_out`); 0: none.
     """
 
     model: Any
@@ -99,7 +100,7 @@ class RobotModel:
     urdf_path: Path
     srdf_path: Path | None
     data: Any = field(init=False, repr=False)
-    place_keep_out_m: float = 0.0
+    keep_out_m: float = 0.0
 
     def __post_init__(self) -> None:
         T = np.asarray(self.T_world_base, dtype=float)
@@ -122,7 +123,7 @@ class RobotModel:
         T_world_base: np.ndarray | None = None,
         joint_range_rad: float | None = None,
         q_home: np.ndarray | None = None,
-        place_keep_out_m: float = 0.0,
+        keep_out_m: float = 0.0,
     ) -> RobotModel:
         """Load a fixed-base arm from a URDF and mount the parallel gripper on ``tool_frame``.
 
@@ -138,7 +139,8 @@ class RobotModel:
             T_world_base: 4x4 base pose in the world (identity by default).
             joint_range_rad: when given, joint limits are narrowed to ``[-r, r]``.
             q_home: reference configuration (the middle of the limits by default).
-            place_keep_out_m: radius about the base axis where no place is planned [m].
+            keep_out_m: radius about the base axis where no grasp, place or carried path is
+                planned [m].
 
         Raises:
             RobotError: the files are missing or cannot be parsed.
@@ -193,18 +195,18 @@ class RobotModel:
             q_home=np.clip(home, lower, upper),
             urdf_path=urdf,
             srdf_path=srdf_path,
-            place_keep_out_m=float(place_keep_out_m),
+            keep_out_m=float(keep_out_m),
         )
 
-    def place_keep_out(self, T_world_board: np.ndarray) -> KeepOut | None:
-        """The disk about the base axis that outside places avoid (board frame); ``None``: none.
+    def keep_out(self, T_world_board: np.ndarray) -> KeepOut | None:
+        """The disk about the base axis that grasps, places and carried paths avoid; ``None``: none.
 
         Pass it to :func:`polyroute.manipulation_plan` (``keep_out=``) when this robot will
         carry out the plan.
         """
-        if self.place_keep_out_m <= 0.0:
+        if self.keep_out_m <= 0.0:
             return None
-        return KeepOut.around(self.T_world_base[:3, 3], self.place_keep_out_m, T_world_board)
+        return KeepOut.around(self.T_world_base[:3, 3], self.keep_out_m, T_world_board)
 
     def with_base(self, T_world_base: np.ndarray) -> RobotModel:
         """The same robot standing at another base pose (the pinocchio models are shared)."""
@@ -331,5 +333,5 @@ def UR3(  # noqa: N802 - a constructor-like factory named after the robot
         T_world_base=DEFAULT_T_WORLD_BASE if T_world_base is None else T_world_base,
         joint_range_rad=joint_range_rad,
         q_home=UR3_Q_HOME,
-        place_keep_out_m=UR3_PLACE_KEEP_OUT_M,
+        keep_out_m=UR3_KEEP_OUT_M,
     )

@@ -58,7 +58,14 @@ class StepPlanner:
     def grasp_keys(
         self, picks: Sequence[np.ndarray], q_prev: np.ndarray, failures: list[Failure]
     ) -> list[tuple[np.ndarray, IKResult]]:
-        """Distinct collision-free IK solutions of the grasp poses, pair by pair, nearest first."""
+        """Distinct collision-free IK solutions of the grasp poses, pair by pair, nearest first.
+
+        Solutions on the home configuration's arm branch (:func:`same_branch`) come first: with
+        the tool pointing down, each branch reaches only an annulus about the base (the UR3's
+        home branch from 0.21 m to past the bundled board's far corners at the cable's
+        height, the wrist-flipped one only from 0.16 to 0.35 m), and a held cable cannot be
+        carried from one branch to the other.
+        """
         rng = np.random.default_rng(self.options.ik.seed)
         seeds = [q_prev, self.robot.q_home if self.q_via is None else self.q_via]
         seeds += [
@@ -86,7 +93,9 @@ class StepPlanner:
                         continue
                     seen.append(q)
                     keys.append((float(np.linalg.norm(q - q_prev)), k, T, result))
-            out += [(T, r) for _, _, T, r in sorted(keys, key=lambda item: item[:2])]
+            home = self.robot.q_home
+            keys.sort(key=lambda item: (not same_branch(item[3].q, home), *item[:2]))
+            out += [(T, r) for _, _, T, r in keys]
         return out
 
     def pick_group(
@@ -304,3 +313,12 @@ def _tilt_reason(tilt_rad: float, options: MotionOptions) -> str:
         f"holding the cable, the tool would tilt {np.degrees(tilt_rad):.1f} deg from straight down "
         f"(limit {np.degrees(options.max_tool_tilt_rad):.1f} deg)"
     )
+
+
+def same_branch(q_a: np.ndarray, q_b: np.ndarray) -> bool:
+    """Whether two UR configurations lie on the same elbow and wrist branch.
+
+    The elbow (joint 3) and the wrist (joint 5) bend the same way round: the signs of their
+    angles agree. Moving between branches passes a singularity, which no held line can.
+    """
+    return bool(np.sign(q_a[2]) == np.sign(q_b[2]) and np.sign(q_a[4]) == np.sign(q_b[4]))

@@ -84,7 +84,7 @@ def worker_context(options: StudyOptions) -> _Context:
 
         robot = UR3(T_world_base=scene.T_world_base)
         follower = MotionFollower(robot, scene, fixture_pieces=graph.fixture_pieces)
-        keep_out = robot.place_keep_out(scene.T_world_board)
+        keep_out = robot.keep_out(scene.T_world_board)
     goals = dict(hand_made_goals(scene))
     context = _Context(scene, graph, simulator, goals, follower, keep_out)
     _LOCAL.context = (key, context)
