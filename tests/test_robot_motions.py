@@ -202,3 +202,32 @@ def test_scene_base_pose_is_used(robot: RobotModel) -> None:
     grasp = {w.name: w for w in plan.steps[0].waypoints}["grasp"]
     moved = robot.with_base(T_world_base)
     np.testing.assert_allclose(moved.fk(grasp.q)[:2, 3], _steps()[0].pick.position_m[:2], atol=1e-4)
+
+
+def test_grasps_on_the_home_branch_are_tried_first(robot: RobotModel) -> None:
+    # with the tool down, each arm branch reaches only an annulus about the base, and a held
+    # cable cannot change branch: the grasp IK solutions on the home configuration's elbow and
+    # wrist branch come before every other one, whatever the previous configuration
+    from polyroute.robot.planner import same_branch
+
+    follower = MotionFollower(robot, Scene(), fixture_pieces=FIXTURES)
+    base = robot.T_world_base[:3, 3]
+    flipped = robot.q_home.copy()
+    flipped[3:6] = flipped[3:6] + np.array([np.pi, 0.0, np.pi])
+    flipped[4] = -flipped[4]
+    assert same_branch(robot.q_home, robot.q_home) and not same_branch(robot.q_home, flipped)
+    seen_other = 0
+    for x, y in ((0.0, 0.22), (0.08, 0.26), (-0.1, 0.3)):
+        grasp = base + np.array([x, y, 0.0])
+        grasp[2] = 0.0015
+        picks = grasp_yaw_candidates(grasp, np.array([1.0, 0.0, 0.0]))
+        keys = follower.planner.grasp_keys(picks, flipped, [])
+        tiers = [next(k for k, T in enumerate(picks) if T is pick) // 2 for pick, _ in keys]
+        home = [same_branch(r.q, robot.q_home) for _, r in keys]
+        assert any(home)
+        assert tiers == sorted(tiers)  # the grasp poses' tiers in order
+        for tier in set(tiers):
+            ours = [h for t, h in zip(tiers, home, strict=True) if t == tier]
+            assert ours == sorted(ours, reverse=True)  # home-branch solutions first
+        seen_other += not all(home)
+    assert seen_other  # the other branches are found too, later
