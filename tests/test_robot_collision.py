@@ -11,6 +11,7 @@ from robot_stubs import FIXTURES  # noqa: E402
 
 from polyroute.robot import UR3, BoardSpec, CollisionWorld, RobotModel, solve_ik  # noqa: E402
 from polyroute.robot.link_motion import joint_axis, segment_samples  # noqa: E402
+from polyroute.robot.path_check import security_data  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -98,3 +99,62 @@ def test_path_check_is_sound_against_dense_sampling(
             assert world.within_margin(hit)
         assert world.path_samples(np.array([a, b])) < world.motion_bound_m(b - a) / 0.0005 + 2
     assert passed and found
+
+
+def _walk_every_pair(world: CollisionWorld, qs: np.ndarray) -> tuple[np.ndarray | None, int]:
+    """The leveled walk with every pair queried at every check (no pruning): the reference."""
+    pin, r = world._pin, world.robot
+    data = [security_data(pin, world._gm, level) for level in world.levels_m]
+
+    def level_of(q: np.ndarray, start: int) -> int:
+        for level in range(start, -1, -1):
+            gd = data[level]
+            if not pin.computeCollisions(r.model, r.data, world._gm, gd, q, True):
+                return level
+        return -1
+
+    top = len(world.levels_m) - 1
+    level, checks = level_of(qs[0], top), 1
+    if level < 0:
+        return qs[0], checks
+    for a, b in zip(qs[:-1], qs[1:], strict=True):
+        length, s = world.motion_bound_m(b - a), 0.0
+        while s < 1.0:
+            step = world.levels_m[level] / 2.0 + world.margin_m / 2.0
+            s = 1.0 if length <= 0.0 else min(1.0, s + step / length)
+            q = a + (b - a) * s
+            level, checks = level_of(q, min(level + 1, top)), checks + 1
+            if level < 0:
+                return q, checks
+    return None, checks
+
+
+def test_path_check_prunes_far_pairs_without_changing_an_answer(
+    robot: RobotModel, world: CollisionWorld
+) -> None:
+    """Same first contact and the same checks as querying every pair, on hits and passes."""
+    rng = np.random.default_rng(6)
+    down = np.diag([1.0, -1.0, -1.0, 1.0])
+    outcomes = set()
+    for _ in range(16):  # short descents near the block and the board, several knots each
+        x, y = rng.uniform(-0.08, 0.08, size=2)
+        T = down.copy()
+        T[:3, 3] = [x, y, 0.10]
+        ik = solve_ik(robot, T)
+        if not ik.success:
+            continue
+        knots = [ik.q]
+        for z in np.linspace(0.09, rng.uniform(0.0, 0.05), 4):
+            T[:3, 3] = [x + rng.normal(scale=0.01), y, z]
+            step = solve_ik(robot, T, q_init=knots[-1])
+            if step.success:
+                knots.append(step.q)
+        qs = np.array(knots)
+        hit, checks = world._walk.walk(qs)
+        ref_hit, ref_checks = _walk_every_pair(world, qs)
+        assert checks == ref_checks
+        assert (hit is None) == (ref_hit is None)
+        if hit is not None:
+            np.testing.assert_array_equal(hit, ref_hit)
+        outcomes.add(hit is None)
+    assert outcomes == {True, False}  # both a pass and a hit were compared

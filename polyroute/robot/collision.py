@@ -23,6 +23,7 @@ from polyroute.decomposition.base import ConvexCell
 from polyroute.errors import RobotError
 from polyroute.robot.link_motion import local_corners, motion_radii, segment_samples
 from polyroute.robot.model import RobotModel
+from polyroute.robot.path_check import PathWalk, security_data
 
 FixturePiece = ConvexCell | tuple[str, ConvexCell]
 
@@ -160,13 +161,7 @@ class CollisionWorld:
         # contact = closer than the level; level 0 is margin_m, the others let
         # first_contact_on_path take longer steps where the clearance is larger
         self.levels_m = tuple(self.margin_m * float(f) for f in levels)
-        self._gd_levels = []
-        for level in self.levels_m:
-            gd = pin.GeometryData(gm)
-            for request in gd.collisionRequests:
-                request.security_margin = level
-            self._gd_levels.append(gd)
-        self._gd_margin = self._gd_levels[0]
+        self._gd_margin = security_data(pin, gm, self.margin_m)
         self._clearances: dict[bytes, ClearanceReport] = {}
         self._n_self = n_self
         self._radii = motion_radii(robot.model, gm, moving)
@@ -176,6 +171,11 @@ class CollisionWorld:
         world = self._pairs[n_self:]
         self._box_geoms = moving
         self._world_first = [a for a, _ in world]
+        row = {g: i for i, g in enumerate(moving)}
+        self._world_rows = np.array([row[a] for a in self._world_first], dtype=int)
+        corners = np.array([self._local_corners[g] for g in moving]).reshape(-1, 8, 3)
+        self._box_centre = (corners.max(axis=1) + corners.min(axis=1)) / 2.0  # own frame
+        self._box_half = (corners.max(axis=1) - corners.min(axis=1)) / 2.0
         env_boxes = {}
         for e in env:
             M = gm.geometryObjects[e].placement
@@ -183,6 +183,10 @@ class CollisionWorld:
             env_boxes[e] = (pts.min(axis=0), pts.max(axis=0))
         self._env_lo = np.array([env_boxes[b][0] for _, b in world]).reshape(-1, 3)
         self._env_hi = np.array([env_boxes[b][1] for _, b in world]).reshape(-1, 3)
+        self._walk = PathWalk(
+            robot, gm, n_self=n_self, levels_m=self.levels_m, radii=self._radii,
+            world_boxes=self._grown_box_distances,
+        )  # fmt: skip
 
     @staticmethod
     def _add(gm: Any, name: str, shape: Any, placement: Any) -> int:
@@ -274,16 +278,19 @@ class CollisionWorld:
     def _distance(self, gd: Any, pair: int) -> float:
         return float(self._pin.computeDistance(self._gm, gd, pair).min_distance)
 
-    def _box_distances(self, gd: Any) -> np.ndarray:
-        """Distance between the world-aligned boxes of each work-cell pair (a lower bound) [m]."""
-        boxes = {}
-        for g in self._box_geoms:
-            M = gd.oMg[g]
-            pts = self._local_corners[g] @ M.rotation.T + M.translation
-            boxes[g] = (pts.min(axis=0), pts.max(axis=0))
-        lo = np.array([boxes[a][0] for a in self._world_first])
-        hi = np.array([boxes[a][1] for a in self._world_first])
-        gap = np.maximum(0.0, np.maximum(self._env_lo - hi, lo - self._env_hi))
+    def _box_distances(self, gd: Any, grow_m: np.ndarray | float = 0.0) -> np.ndarray:
+        """Distance between the world-aligned boxes of each work-cell pair (a lower bound) [m].
+
+        ``grow_m``: per moving geometry (in ``moving`` order), how much its box is grown first.
+        """
+        placements = [gd.oMg[g] for g in self._box_geoms]
+        R = np.array([M.rotation for M in placements])
+        t = np.array([M.translation for M in placements])
+        centre = np.einsum("gij,gj->gi", R, self._box_centre) + t
+        half = np.einsum("gij,gj->gi", np.abs(R), self._box_half) + np.reshape(grow_m, (-1, 1))
+        lo_pair = (centre - half)[self._world_rows]
+        hi_pair = (centre + half)[self._world_rows]
+        gap = np.maximum(0.0, np.maximum(self._env_lo - hi_pair, lo_pair - self._env_hi))
         return np.linalg.norm(gap, axis=1)
 
     def within_margin(self, q: np.ndarray) -> bool:
@@ -298,11 +305,11 @@ class CollisionWorld:
         geometry from joint ``i``'s origin in every configuration (joint offsets down the chain
         plus the geometry's bounding box), so the bound holds for the whole move.
         """
-        return float(np.max(self._radii @ np.abs(np.asarray(dq, dtype=float))))
+        return self._walk.motion_bound_m(dq)
 
     def path_samples(self, q_path: np.ndarray) -> int:
         """Number of configurations :meth:`first_contact_on_path` checks along ``q_path``."""
-        return self._walk(q_path)[1]
+        return self._walk.walk(q_path)[1]
 
     def first_contact_on_path(self, q_path: np.ndarray) -> np.ndarray | None:
         """The first configuration of a piecewise-linear joint path closer than ``margin_m``.
@@ -315,38 +322,15 @@ class CollisionWorld:
         ``c_b / 2`` of the second, so the work cell is at least ``margin_m / 2`` away and no two
         links touch (each moved at most half the clearance they had): a ``None`` answer is a
         proof of no contact, not a sample. With one level this is a uniform ``margin_m`` step.
+        Work-cell pairs the piece cannot bring that close are not asked
+        (:class:`~polyroute.robot.path_check.PathWalk`).
         """
-        return self._walk(q_path)[0]
+        return self._walk.walk(q_path)[0]
 
-    def _walk(self, q_path: np.ndarray) -> tuple[np.ndarray | None, int]:
-        qs = np.asarray(q_path, dtype=float)
-        top = len(self.levels_m) - 1
-        level = self._level(qs[0], top)
-        checks = 1
-        if level < 0:
-            return qs[0], checks
-        half = self.margin_m / 2.0
-        for a, b in zip(qs[:-1], qs[1:], strict=True):
-            length = self.motion_bound_m(b - a)  # robot-point motion bound of the whole piece
-            s = 0.0
-            while s < 1.0:
-                step = self.levels_m[level] / 2.0 + half
-                s = 1.0 if length <= 0.0 else min(1.0, s + step / length)
-                q = a + (b - a) * s
-                level = self._level(q, min(level + 1, top))
-                checks += 1
-                if level < 0:
-                    return q, checks
-        return None, checks
-
-    def _level(self, q: np.ndarray, start: int) -> int:
-        """The largest clearance level ``<= start`` that ``q`` passes, ``-1`` for none."""
-        pin, r = self._pin, self.robot
-        for level in range(start, -1, -1):
-            gd = self._gd_levels[level]
-            if not pin.computeCollisions(r.model, r.data, self._gm, gd, q, True):
-                return level
-        return -1
+    def _grown_box_distances(self, q: np.ndarray, grow_m: np.ndarray) -> np.ndarray:
+        r, gd = self.robot, self._gd_world
+        self._pin.updateGeometryPlacements(r.model, r.data, self._gm, gd, q)
+        return self._box_distances(gd, grow_m)
 
     def colliding_pairs(
         self, q: np.ndarray, *, within_margin: bool = False
