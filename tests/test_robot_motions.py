@@ -185,6 +185,32 @@ def test_unreachable_place_names_step_and_waypoint(robot: RobotModel) -> None:
     assert err.best is None or not err.best.converged
 
 
+def test_a_repeated_refusal_is_the_same_error_without_planning(robot: RobotModel) -> None:
+    """The follower's memory of refusals answers as planning again would, and forgets on moves."""
+    step = Step("too far", Point(p(0.0, 0.0), np.array([1.0, 0.0, 0.0])), Point(p(2.0, 0.0)))
+    options = MotionOptions(branch_attempts=2)
+    tangent = np.array([1.0, 0.0, 0.0])
+
+    def refusal(follower: MotionFollower) -> MotionPlanningError:
+        with pytest.raises(MotionPlanningError) as info:
+            follower.follow("a1", follower.modelled_motion(step), grasp_tangent=tangent)
+        return info.value
+
+    follower = MotionFollower(robot, Scene(), options=options)
+    first = refusal(follower)
+    solves = follower.planner.ik_solves
+    again = refusal(follower)
+    assert follower.planner.ik_solves == solves  # answered from memory: nothing was solved
+    fresh = refusal(MotionFollower(robot, Scene(), options=options))  # no memory: planned
+    for err in (again, fresh):
+        assert (err.step, err.waypoint, err.reason, str(err)) == (
+            first.step, first.waypoint, first.reason, str(first)
+        )  # fmt: skip
+    follower.reset()  # a new trial starts with no memory
+    refusal(follower)
+    assert follower.planner.ik_solves > solves
+
+
 def test_pick_inside_fixture_is_reported(robot: RobotModel) -> None:
     steps = (Step("buried", Point(p(0.0, 0.0), np.array([1.0, 0.0, 0.0])), Point(p(0.1, 0.0))),)
     options = MotionOptions(branch_attempts=2)

@@ -95,11 +95,13 @@ class MotionFollower:
         if not world.within_margin(q_face):
             self.planner.q_via = q_face
         self.motions: list[StepMotion] = []
+        self._refused: dict[bytes, MotionPlanningError] = {}
 
     def reset(self) -> None:
         """Start again from the start configuration, with no step followed."""
         self.q_prev = self.q_start.copy()
         self.motions = []
+        self._refused.clear()
 
     def modelled_motion(self, step: Any) -> GripperMotion:
         """The modelled gripper's motion of a step given by its pick, place and via points."""
@@ -117,12 +119,30 @@ class MotionFollower:
     ) -> tuple[StepMotion, GripperMotion]:
         """Plan ``motion`` on the arm from where it is; the waypoints and the motion it runs.
 
-        On success the arm is left at the step's end (the next step starts there).
+        On success the arm is left at the step's end (the next step starts there). The plan
+        depends on the arm's configuration and the arguments only: a refusal is remembered until
+        the arm moves, and the same request made again (a refused decision often is) is refused
+        again, with the same error, without planning.
 
         Raises:
             MotionPlanningError: no grasp branch reaches the grasp, tracks every leg of the
                 motion and retreats contact-free; names the step and the waypoint.
         """
+        key = _request_key(name, self.q_prev, motion, grasp_tangent)
+        known = self._refused.get(key)
+        if known is not None:
+            raise MotionPlanningError(known.step, known.waypoint, known.reason, known.best)
+        try:
+            step, executed = self._follow(name, motion, grasp_tangent)
+        except MotionPlanningError as exc:
+            self._refused[key] = exc
+            raise
+        self._refused.clear()  # the arm moved: no request at the old configuration repeats
+        return step, executed
+
+    def _follow(
+        self, name: str, motion: GripperMotion, grasp_tangent: np.ndarray
+    ) -> tuple[StepMotion, GripperMotion]:
         o = self.options
         top = self.board.top_z_m
         tcp_grasp = grasp_point(motion.grasp_m, board_top_z_m=top, cable_radius_m=self.radius_m,
@@ -256,6 +276,16 @@ class MotionFollower:
             yaw_rad=np.unwrap(yaw),
             place_tangent=motion.place_tangent,
         )
+
+
+def _request_key(
+    name: str, q: np.ndarray, motion: GripperMotion, grasp_tangent: np.ndarray
+) -> bytes:
+    """Everything :meth:`MotionFollower.follow` plans from, as bytes (exact, no rounding)."""
+    parts = [q, motion.carry_m, motion.turn, motion.place_tangent, grasp_tangent]
+    arrays = [b"-" if a is None else np.asarray(a, dtype=float).tobytes() for a in parts]
+    shapes = repr([None if a is None else np.shape(a) for a in parts]).encode()
+    return b"|".join([name.encode(), shapes, *arrays])
 
 
 def _yawed(R_grasp: np.ndarray, yaw_rad: float, p: np.ndarray) -> np.ndarray:
