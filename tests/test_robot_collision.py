@@ -157,4 +157,16 @@ def test_path_check_prunes_far_pairs_without_changing_an_answer(
         if hit is not None:
             np.testing.assert_array_equal(hit, ref_hit)
         outcomes.add(hit is None)
+    self_hits = 0
+    for _ in range(16):  # joint moves from home, some folding the arm onto itself
+        qs = robot.q_home + rng.normal(scale=[0.3, 1.2, 1.8, 1.2, 1.0, 1.0], size=(2, 6))
+        hit, checks = world._walk.walk(qs)
+        ref_hit, ref_checks = _walk_every_pair(world, qs)
+        assert checks == ref_checks and (hit is None) == (ref_hit is None)
+        if hit is not None:
+            np.testing.assert_array_equal(hit, ref_hit)
+            self_hits += world.clearance(hit).self_collision or any(
+                world.is_self_pair(pair) for pair in world.colliding_pairs(hit, within_margin=True)
+            )
     assert outcomes == {True, False}  # both a pass and a hit were compared
+    assert self_hits  # and a hit of the arm on itself

@@ -21,7 +21,13 @@ import numpy as np
 from polyroute.backends import import_pinocchio
 from polyroute.decomposition.base import ConvexCell
 from polyroute.errors import RobotError
-from polyroute.robot.link_motion import local_corners, motion_radii, segment_samples
+from polyroute.robot.link_motion import (
+    centred_boxes,
+    local_corners,
+    motion_radii,
+    placed_boxes,
+    segment_samples,
+)
 from polyroute.robot.model import RobotModel
 from polyroute.robot.path_check import PathWalk, security_data
 
@@ -173,9 +179,13 @@ class CollisionWorld:
         self._world_first = [a for a, _ in world]
         row = {g: i for i, g in enumerate(moving)}
         self._world_rows = np.array([row[a] for a in self._world_first], dtype=int)
-        corners = np.array([self._local_corners[g] for g in moving]).reshape(-1, 8, 3)
-        self._box_centre = (corners.max(axis=1) + corners.min(axis=1)) / 2.0  # own frame
-        self._box_half = (corners.max(axis=1) - corners.min(axis=1)) / 2.0
+        self._box_centre, self._box_half = centred_boxes(gm, moving)  # own frames
+        self._self_geoms = sorted({g for pair in self._pairs[:n_self] for g in pair})
+        self._self_centre, self._self_half = centred_boxes(gm, self._self_geoms)
+        self._self_rows = np.array([row.get(g, -1) for g in self._self_geoms], dtype=int)
+        at = {g: i for i, g in enumerate(self._self_geoms)}
+        self._self_a = np.array([at[a] for a, _ in self._pairs[:n_self]], dtype=int)
+        self._self_b = np.array([at[b] for _, b in self._pairs[:n_self]], dtype=int)
         env_boxes = {}
         for e in env:
             M = gm.geometryObjects[e].placement
@@ -184,8 +194,8 @@ class CollisionWorld:
         self._env_lo = np.array([env_boxes[b][0] for _, b in world]).reshape(-1, 3)
         self._env_hi = np.array([env_boxes[b][1] for _, b in world]).reshape(-1, 3)
         self._walk = PathWalk(
-            robot, gm, n_self=n_self, levels_m=self.levels_m, radii=self._radii,
-            world_boxes=self._grown_box_distances,
+            robot, gm, levels_m=self.levels_m, radii=self._radii,
+            pair_boxes=self._grown_box_distances,
         )  # fmt: skip
 
     @staticmethod
@@ -283,14 +293,22 @@ class CollisionWorld:
 
         ``grow_m``: per moving geometry (in ``moving`` order), how much its box is grown first.
         """
-        placements = [gd.oMg[g] for g in self._box_geoms]
-        R = np.array([M.rotation for M in placements])
-        t = np.array([M.translation for M in placements])
-        centre = np.einsum("gij,gj->gi", R, self._box_centre) + t
-        half = np.einsum("gij,gj->gi", np.abs(R), self._box_half) + np.reshape(grow_m, (-1, 1))
+        centre, half = placed_boxes(gd, self._box_geoms, self._box_centre, self._box_half)
+        half = half + np.reshape(grow_m, (-1, 1))
         lo_pair = (centre - half)[self._world_rows]
         hi_pair = (centre + half)[self._world_rows]
         gap = np.maximum(0.0, np.maximum(self._env_lo - hi_pair, lo_pair - self._env_hi))
+        return np.linalg.norm(gap, axis=1)
+
+    def _self_box_distances(self, gd: Any, grow_m: np.ndarray) -> np.ndarray:
+        """The same bound for the self pairs, moving geometries grown by ``grow_m`` [m]."""
+        if not self._n_self:
+            return np.zeros(0)
+        centre, half = placed_boxes(gd, self._self_geoms, self._self_centre, self._self_half)
+        grow = np.where(self._self_rows >= 0, np.asarray(grow_m)[self._self_rows], 0.0)
+        lo, hi = centre - half - grow[:, None], centre + half + grow[:, None]
+        a, b = self._self_a, self._self_b
+        gap = np.maximum(0.0, np.maximum(lo[a] - hi[b], lo[b] - hi[a]))
         return np.linalg.norm(gap, axis=1)
 
     def within_margin(self, q: np.ndarray) -> bool:
@@ -328,9 +346,11 @@ class CollisionWorld:
         return self._walk.walk(q_path)[0]
 
     def _grown_box_distances(self, q: np.ndarray, grow_m: np.ndarray) -> np.ndarray:
+        """Box distance of every pair (self pairs first) at ``q``, moving boxes grown [m]."""
         r, gd = self.robot, self._gd_world
         self._pin.updateGeometryPlacements(r.model, r.data, self._gm, gd, q)
-        return self._box_distances(gd, grow_m)
+        return np.concatenate([self._self_box_distances(gd, grow_m),
+                               self._box_distances(gd, grow_m)])  # fmt: skip
 
     def colliding_pairs(
         self, q: np.ndarray, *, within_margin: bool = False

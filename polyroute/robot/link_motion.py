@@ -73,6 +73,24 @@ def local_corners(obj: Any) -> np.ndarray:
                      for z in (lo[2], hi[2])])  # fmt: skip
 
 
+def centred_boxes(gm: Any, geoms: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and half sizes (n, 3) of the geometries' bounding boxes in their own frames."""
+    corners = np.array([local_corners(gm.geometryObjects[g]) for g in geoms]).reshape(-1, 8, 3)
+    return (corners.max(axis=1) + corners.min(axis=1)) / 2.0, (
+        corners.max(axis=1) - corners.min(axis=1)
+    ) / 2.0
+
+
+def placed_boxes(
+    gd: Any, geoms: Sequence[int], centre: np.ndarray, half: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """World-aligned boxes (centres, half sizes) of boxes ``centre``/``half`` placed by ``gd``."""
+    placements = [gd.oMg[g] for g in geoms]
+    R = np.array([M.rotation for M in placements])
+    t = np.array([M.translation for M in placements])
+    return np.einsum("gij,gj->gi", R, centre) + t, np.einsum("gij,gj->gi", np.abs(R), half)
+
+
 def _perp(v: np.ndarray, axis: np.ndarray) -> float:
     """Distance of ``v`` from the line through the origin along the unit ``axis``."""
     return float(np.linalg.norm(v - (v @ axis) * axis))

@@ -7,11 +7,11 @@ level ``c`` (a multiple of ``margin_m``) it passes, one collision query with sec
 configuration between two passed checks is then at least ``margin_m / 2`` from the work cell
 and from the arm itself.
 
-A query asks the self pairs and only those work-cell pairs that the piece can bring within the
-top level: along a piece every point of a moving geometry stays within ``r @ |dq|`` of where it
-is at the piece's start, so that geometry's box grown by as much holds it for the whole piece,
-and a pair whose grown boxes are further apart than the top level passes every level there.
-Leaving such a pair out changes no answer, it only saves its query.
+A query asks only the pairs (self and work cell) that the piece can bring within the top level:
+along a piece every point of a moving geometry stays within ``r @ |dq|`` of where it is at the
+piece's start, so that geometry's box grown by as much holds it for the whole piece, and a pair
+whose grown boxes are further apart than the top level passes every level there. Leaving such
+a pair out changes no answer, it only saves its query.
 """
 
 from __future__ import annotations
@@ -30,12 +30,11 @@ class PathWalk:
 
     Args:
         robot: the robot (its model and data are used for the kinematics).
-        gm: the geometry model: ``n_self`` self pairs first, then the work-cell pairs.
-        n_self: number of self pairs.
+        gm: the geometry model (its collision pairs are the ones checked).
         levels_m: clearance levels, increasing from ``margin_m`` [m].
         radii: (n_moving, nq) link-motion radii of the moving geometries [m].
-        world_boxes: the box distance of every work-cell pair at ``q``, each moving geometry's
-            box grown by the given amounts first (a lower bound of the pair distances) [m].
+        pair_boxes: the box distance of every pair at ``q``, each moving geometry's box grown
+            by the given amounts first (a lower bound of the pair distances) [m].
     """
 
     def __init__(
@@ -43,19 +42,17 @@ class PathWalk:
         robot: RobotModel,
         gm: Any,
         *,
-        n_self: int,
         levels_m: Sequence[float],
         radii: np.ndarray,
-        world_boxes: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        pair_boxes: Callable[[np.ndarray, np.ndarray], np.ndarray],
     ) -> None:
         self._pin = pin = import_pinocchio()
         self.robot = robot
         self._gm = gm
-        self._n_self = n_self
         self.levels_m = tuple(levels_m)
         self.margin_m = self.levels_m[0]
         self._radii = radii
-        self._world_boxes = world_boxes
+        self._pair_boxes = pair_boxes
         self._data = [security_data(pin, gm, level) for level in self.levels_m]
         self._active: list[Any] = [None] * len(self.levels_m)  # the flags each data now has
 
@@ -89,12 +86,11 @@ class PathWalk:
     def _near_pairs(self, q: np.ndarray, dq: np.ndarray) -> Any:
         """The pairs to query on the move ``q -> q + dq``, as ``activeCollisionPairs`` flags.
 
-        Every self pair, and the work-cell pairs whose boxes, grown by the motion bound, come
-        closer than the top level plus ``margin_m`` (a spare for the solver's tolerance).
+        The pairs whose boxes, grown by the motion bound, come closer than the top level plus
+        ``margin_m`` (a spare for the solver's tolerance).
         """
-        lower = self._world_boxes(q, self._radii @ np.abs(dq))
-        near = lower < self.levels_m[-1] + self.margin_m
-        return self._pin.StdVec_Bool([True] * self._n_self + near.tolist())
+        lower = self._pair_boxes(q, self._radii @ np.abs(dq))
+        return self._pin.StdVec_Bool((lower < self.levels_m[-1] + self.margin_m).tolist())
 
     def _level(self, q: np.ndarray, start: int, active: Any) -> int:
         """The largest clearance level ``<= start`` that ``q`` passes, ``-1`` for none."""
