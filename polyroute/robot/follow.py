@@ -121,8 +121,8 @@ class MotionFollower:
 
         On success the arm is left at the step's end (the next step starts there). The plan
         depends on the arm's configuration and the arguments only: a refusal is remembered until
-        the arm moves, and the same request made again (a refused decision often is) is refused
-        again, with the same error, without planning.
+        the arm moves, and the same request made again (the loop decides again after a refusal)
+        is refused again, with the same error, without planning.
 
         Raises:
             MotionPlanningError: no grasp branch reaches the grasp, tracks every leg of the
