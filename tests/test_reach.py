@@ -85,7 +85,7 @@ def test_a_carried_path_goes_round_the_base(centre, radius_m, yaw, points) -> No
 )
 def test_a_place_in_the_disk_moves_within_its_cell(nist, cell_index, offset, radius_m) -> None:
     """The place found lies in the same cell, out of the disk, clear of every fixture piece;
-    ``None`` only when no candidate point of the cell out of the disk is clear."""
+    ``None`` only when no point of a 5 mm grid over the cell out of the disk is clear."""
     graph = nist.graph
     vertex = cell_index % graph.n_cells
     place = graph.representative_point(vertex, height_m=0.003)
@@ -101,15 +101,16 @@ def test_a_place_in_the_disk_moves_within_its_cell(nist, cell_index, offset, rad
     elif disk.outside(p[None])[0]:
         np.testing.assert_allclose(found, place)
     else:
-        # nothing: the cell's own bounding box holds no clear point out of the disk on a 5 mm grid
-        lo, hi = graph.cells[vertex].bounds_m
-        xs, ys = (np.arange(lo[k], hi[k] + 1e-9, 0.005) for k in (0, 1))
-        grid = np.array([[x, y, place[2]] for x in xs for y in ys])
-        grid = grid[graph.cells[vertex].contains(grid)]
-        if len(grid):
-            out = disk.outside(transform_points(inverse(graph.T_world_board), grid))
-            roomy = fixture_clearance_m(graph, grid) >= 0.005 + 0.005
-            assert not np.any(out & roomy)
+        # nothing: no point of a 5 mm grid over the cell's box (board frame) in the cell and out
+        # of the disk is clear of the fixtures
+        to_board = inverse(graph.T_world_board)
+        corners = transform_points(to_board, graph.cells[vertex].vertices_m)
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        xs, ys = (np.arange(lo[k], hi[k] + 0.0025, 0.005) for k in (0, 1))
+        grid = np.array([[x, y, p[2]] for x in xs for y in ys])
+        world = transform_points(graph.T_world_board, grid)
+        ok = graph.cells[vertex].contains(world) & disk.outside(grid)
+        assert not (fixture_clearance_m(graph, world[ok]) >= 0.005).any()
 
 
 @settings(max_examples=40, deadline=None)

@@ -283,13 +283,15 @@ def test_unknown_policy_is_a_clear_error():
 
 
 def test_a_study_with_the_ur3_in_the_loop_knows_its_arm(cache_dir):
-    # the arm plans every step and its base's disk is kept free of outside places
+    from polyroute.robot.model import UR3_KEEP_OUT_M
+
+    # the arm plans every step and its base's disk is kept free of grasps, places and paths
     options = StudyOptions(
         scene="nist_board", trials=0, engine="kinematic", robot="ur3", cache_dir=str(cache_dir)
     )
     context = loop_module.worker_context(options)
     assert context.follower is not None and context.keep_out is not None
-    assert context.keep_out.radius_m == pytest.approx(0.19)
+    assert context.keep_out.radius_m == pytest.approx(UR3_KEEP_OUT_M)
     np.testing.assert_allclose(context.follower.robot.T_world_base, context.scene.T_world_base)
     plain = loop_module.worker_context(StudyOptions(engine="kinematic", cache_dir=str(cache_dir)))
     assert plain.follower is None and plain.keep_out is None

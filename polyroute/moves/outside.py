@@ -71,10 +71,8 @@ def _cells_behind(graph: SpatialGraph, points_board: np.ndarray) -> np.ndarray |
         return None  # a point inside a fixture deeper than the perception tolerance
 
 
-#: Rings of candidate places out of the disk: this far beyond its rim, and apart [m].
-RING_STEP_M = 0.005
-#: Candidate places on each ring are this many degrees apart.
-RING_STEP_DEG = 10.0
+#: Candidate places in a cell lie on a grid of this step over the cell's bounding box [m].
+GRID_STEP_M = 0.005
 
 
 def kept_out_cell_place(
@@ -88,28 +86,25 @@ def kept_out_cell_place(
 ) -> np.ndarray | None:
     """A place in cell ``vertex`` out of ``keep_out``, near ``position_m`` (world frame).
 
-    Candidates lie on rings about the disk's centre (every :data:`RING_STEP_M` beyond the rim,
-    every :data:`RING_STEP_DEG`), at ``position_m``'s height; those in the cell with at least
-    ``clear_m`` to every fixture piece (:func:`fixture_clearance_m`) count, those with
-    ``room_m`` first, nearest ``position_m`` first. ``position_m`` itself when it is out of the
-    disk; ``None`` when no candidate counts.
+    Candidates lie on a :data:`GRID_STEP_M` grid over the cell's bounding box in the board
+    frame (from its low corner) at ``position_m``'s height above the board; those in the cell
+    and out of the disk with at least ``clear_m`` to every fixture piece
+    (:func:`fixture_clearance_m`) count, those with ``room_m`` first, nearest ``position_m``
+    first. ``position_m`` itself when it is out of the disk; ``None`` when no candidate counts.
     """
     T_board_world = inverse(graph.T_world_board)
     p = transform_points(T_board_world, np.asarray(position_m, dtype=float)[None])[0]
     if keep_out.distance_m(p) >= keep_out.radius_m:
         return np.asarray(position_m, dtype=float)
-    lo, hi = graph.work_bounds_board
-    c = np.asarray(keep_out.centre_board_m)
-    corners = np.array([[x, y] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])])
-    reach = float(np.linalg.norm(corners - c, axis=1).max())
-    radii = keep_out.radius_m + np.arange(RING_STEP_M, reach + RING_STEP_M, RING_STEP_M)
-    angles = np.deg2rad(np.arange(0.0, 360.0, RING_STEP_DEG))
-    ring = np.stack(np.meshgrid(radii, angles, indexing="ij"), axis=-1).reshape(-1, 2)
-    xy = c + ring[:, :1] * np.column_stack([np.cos(ring[:, 1]), np.sin(ring[:, 1])])
-    board = np.column_stack([xy, np.full(len(xy), p[2])])
-    board = board[((board[:, :2] >= lo[:2]) & (board[:, :2] <= hi[:2])).all(axis=1)]
-    world = transform_points(graph.T_world_board, board)
-    world = world[graph.cells[vertex].contains(world)]
+    cell = graph.cells[vertex]
+    corners = transform_points(T_board_world, cell.vertices_m)
+    lo, hi = corners.min(axis=0), corners.max(axis=0)
+    xs, ys = (np.arange(lo[k], hi[k] + GRID_STEP_M / 2, GRID_STEP_M) for k in (0, 1))
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
+    board = np.column_stack([grid, np.full(len(grid), p[2])])
+    board = board[keep_out.outside(board)]
+    world = transform_points(graph.T_world_board, board) if len(board) else board
+    world = world[cell.contains(world)] if len(world) else world
     if not len(world):
         return None
     clearance = fixture_clearance_m(graph, world)
