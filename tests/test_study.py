@@ -16,7 +16,7 @@ from polyroute.routing import plan_route  # noqa: E402
 from polyroute.studies import StudyError, StudyOptions, read_records, run_study  # noqa: E402
 from polyroute.studies import loop as loop_module  # noqa: E402
 from polyroute.studies.policies import plain_levenshtein_plan  # noqa: E402
-from polyroute.studies.records import TRIALS_FILE  # noqa: E402
+from polyroute.studies.records import TRIALS_FILE, TrialRecord  # noqa: E402
 from polyroute.studies.report import main as report_main  # noqa: E402
 from polyroute.studies.report import summary_markdown  # noqa: E402
 from polyroute.studies.runner import (  # noqa: E402
@@ -297,3 +297,29 @@ def test_a_study_with_the_ur3_in_the_loop_knows_its_arm(cache_dir):
     assert plain.follower is None and plain.keep_out is None
     with pytest.raises(StudyError, match="unknown robot 'ur5'"):
         StudyOptions(robot="ur5")
+
+
+@pytest.mark.slow  # about 10 s: the UR3 plans and times the steps
+def test_a_trial_with_the_ur3_records_how_long_the_arm_takes(cache):
+    # the arm's steps are timed joint trajectories: each executed step has its duration, and
+    # the trial's robot time is their sum (far side of the board, out of the base's disk)
+    options = small(cache, max_actions=6, robot="ur3", engine="kinematic")
+    context = worker_context(options)
+    sim = context.simulator
+    sim.reset(np.array([[-0.15, 0.165, 0.004], [0.06, 0.165, 0.004], [0.06, 0.095, 0.004]]))
+    goal_points = sim.cable_points()
+    goal = encode(goal_points, context.graph)
+    tail = goal_points[-1]
+    sim.pick_and_place(tail, tail + np.array([0.09, 0.0, 0.0]))  # round post_3's south side
+    assert encode(sim.cable_points(), context.graph).vertices != goal.vertices
+    record = closed_loop(
+        context, options, TrialSpec(0, (0, 0), "random", "random"), ("modified", "paper"),
+        sim.cable_points(), goal, start_distance=0, setup_time_s=0.0, attempts=1,
+        goal_points=goal_points,
+    )  # fmt: skip
+    assert record.outcome == "matched", (record.reason, record.robot_refusals)
+    steps = [s for it in record.iterations for s in it.steps]
+    assert steps and all(s["duration_s"] > 0.5 for s in steps)  # a UR3 step takes seconds
+    assert record.robot_time_s == pytest.approx(sum(s["duration_s"] for s in steps), abs=1e-3)
+    again = TrialRecord.from_json(record.to_json())
+    assert again.robot_time_s == record.robot_time_s

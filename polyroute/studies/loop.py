@@ -283,6 +283,7 @@ def closed_loop(
     except PolyrouteError as exc:
         outcome, reason = "failed", f"planning: {type(exc).__name__}: {exc}"
     start_vertices = list(start_config.vertices) if start_config is not None else []
+    robot_time = None if follower is None else _timed_steps(follower, iterations)
     return TrialRecord(
         trial=spec.trial,
         seed=list(spec.seed),
@@ -307,7 +308,25 @@ def closed_loop(
         wall_time_s=setup_time_s + time.perf_counter() - t0,
         scenario_attempts=attempts,
         robot_refusals=refusals,
+        robot_time_s=robot_time,
     )
+
+
+def _timed_steps(follower: Any, iterations: list[Iteration]) -> float | None:
+    """Time the arm's steps (toppra), write each one's ``duration_s``; the total [s].
+
+    The arm followed one motion per executed step, in the order of the iterations' steps.
+    ``None`` when the timing fails (the record says the trial's outcome all the same).
+    """
+    try:
+        plan = follower.plan()
+    except PolyrouteError:
+        return None
+    durations = [m.trajectory.duration_s for m in plan.steps]
+    executed = [s for it in iterations for s in it.steps]
+    for step, duration in zip(executed, durations, strict=False):
+        step["duration_s"] = round(float(duration), 4)
+    return float(sum(durations))
 
 
 def _tunnel_action(decision: Any, graph: Any) -> bool:

@@ -109,6 +109,9 @@ class TrialRecord:
         scenario_attempts: random draws it took to make settled start and goal cables.
         robot_refusals: every step the arm in the loop could not make, with why (each was
             replaced by the next alternative; empty without an arm).
+        robot_time_s: how long the arm in the loop takes to run the trial's steps, each a
+            timed joint trajectory from rest to rest within the joint limits (each step's
+            ``duration_s`` in the iterations); ``None`` without an arm [s].
         schema: record schema version.
     """
 
@@ -135,6 +138,7 @@ class TrialRecord:
     wall_time_s: float
     scenario_attempts: int = 1
     robot_refusals: list[str] = field(default_factory=list)
+    robot_time_s: float | None = None
     schema: int = RECORD_SCHEMA
 
     @property
@@ -258,6 +262,8 @@ def summarize(records: Iterable[TrialRecord]) -> dict[str, dict[str, Any]]:
             "held_steps": int(sum(r.held_steps for r in group)),
             "hold_points": int(sum(r.hold_points for r in group)),
             "failed_at_tunnel": int(sum(r.failed_at_tunnel for r in group)),
+            "robot_refusals": int(sum(len(r.robot_refusals) for r in group)),
+            "robot_time_mean_s": _mean(r.robot_time_s for r in group if r.robot_time_s),
             "route_time_median_s": percentile(route, 50),
             "route_time_p99_s": percentile(route, 99),
             "route_time_max_s": max(route, default=None),

@@ -61,8 +61,9 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     lines += [
         "",
         "| variant | gave up | failed | failure reasons | tunnel steps | failed at a tunnel "
-        "| matched (random goals) | matched (hand-made goals) | held steps (hold points) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| matched (random goals) | matched (hand-made goals) | held steps (hold points) "
+        "| robot refusals | robot s / trial |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, row in variants.items():
         reasons = ", ".join(f"{k} {v}" for k, v in sorted(row["failure_reasons"].items())) or "-"
@@ -76,7 +77,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         holds = "-" if held is None else f"{held} ({row.get('hold_points', 0)})"
         lines.append(
             f"| {name} | {row['gave_up']} | {row['failed']} | {reasons} | {row['tunnel_steps']} "
-            f"| {row['failed_at_tunnel']} | {kind('random')} | {kind('hand-made')} | {holds} |"
+            f"| {row['failed_at_tunnel']} | {kind('random')} | {kind('hand-made')} | {holds} "
+            f"| {row.get('robot_refusals', '-')} | {_num(row.get('robot_time_mean_s'), 1)} |"
         )
     machine = summary.get("machine", {})
     engine = summary.get("engine", "mujoco")
