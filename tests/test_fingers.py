@@ -90,3 +90,29 @@ def test_random_paths_are_never_lowered_and_leave_the_fingers_room(seed):
     for p in dense_in[1:]:
         near = dense_out[np.linalg.norm(dense_out[:, :2] - p[:2], axis=1) < 2e-3]
         assert len(near) and near[:, 2].max() >= p[2] - 6e-4
+
+
+def test_a_cable_lying_on_a_platform_can_be_grasped_and_is_lifted_off_it():
+    # the cable rests on a 4 cm platform: the platform is below the fingertips at the grasp
+    # (they close at the cable's bottom, on its top), while a post beside the cable is not
+    platform = box((0.1, 0.1, 0.0), (0.2, 0.2, 0.04))
+    post = box((0.17, 0.17, 0.04), (0.18, 0.18, 0.07))
+    feet = Footprints([("platform", platform), ("post", post)], np.eye(4), R)
+    on_top = 0.04 + R
+    assert feet.support_top(np.array([0.12, 0.12, on_top])) == pytest.approx(0.04)
+    assert feet.support_top(np.array([0.12, 0.12, on_top - 0.005])) == 0.0  # sunk into it: none
+    assert feet.support_top(np.array([0.3, 0.3, R])) == 0.0  # the board
+    path = np.array([[0.12, 0.12, on_top], [0.12, 0.12, 0.06], [0.3, 0.12, 0.06], [0.3, 0.12, R]])
+    out = lift_for_fingers(path, feet, reach_m=REACH, clearance_m=CLEAR)
+    np.testing.assert_array_equal(out[0], path[0])
+    # once it leaves the grasp's vertical, the held point keeps the fingertips CLEAR above the
+    # platform wherever it is within the fingers' reach (independent shapely check)
+    outline = MultiPoint(platform.vertices_m[:, :2]).convex_hull
+    moved = [p for p in _dense(out) if np.hypot(*(p[:2] - path[0, :2])) > 1e-3]
+    assert moved
+    for p in moved:
+        if outline.distance(Point(p[0], p[1])) <= REACH - 1e-9:
+            assert p[2] - R >= 0.04 + CLEAR - 2e-3
+    with pytest.raises(MotionError, match="'post'"):  # hard by the post on the platform
+        lift_for_fingers(np.array([[0.165, 0.175, on_top], [0.12, 0.12, 0.08]]), feet,
+                         reach_m=REACH, clearance_m=CLEAR)  # fmt: skip

@@ -263,15 +263,15 @@ def test_next_action(nist):
 
 
 def _clearance_by_numpy(graph, points):
-    # every fixture piece whose top is less than 6 mm (cable radius + finger clearance) below
-    # the point counts, as its column seen from above (its faces that do not face down); its
-    # value is the largest plane value
+    # every fixture piece whose top is less than 2 mm (the cable radius less 1 mm) below the
+    # point counts, as its column seen from above (its faces that do not face down); its value
+    # is the largest plane value
     values = []
     for _, piece in graph.fixture_pieces:
         up = piece.equations[piece.equations[:, 2] >= -1e-6]
         v = (points @ up[:, :3].T + up[:, 3]).max(axis=1)
         top = piece.vertices_m[:, 2].max()
-        values.append(np.where(top > points[:, 2] - 0.006, v, np.inf))
+        values.append(np.where(top > points[:, 2] - 0.002, v, np.inf))
     return np.min(values, axis=0)
 
 

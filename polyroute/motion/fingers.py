@@ -9,7 +9,9 @@ included: the fingers never go under a deck). The path is sampled every ``step_m
 takes the highest need of its neighbours too (the fingers sweep between samples), and the
 result keeps only the knots the profile needs. The first knot (the grasp, where the fingers
 come down vertically) stays; a grasp with a piece in reach above the fingertips (under a deck,
-hard by a post) is refused; the path rises straight above the grasp first when it must.
+hard by a post) is refused, while what the grasped cable rests on (a platform's top) lies below
+the fingertips and does not count there; the path rises straight above the grasp first when it
+must.
 """
 
 from __future__ import annotations
@@ -19,6 +21,9 @@ import numpy as np
 from polyroute.errors import MotionError
 from polyroute.motion.footprints import Footprints
 from polyroute.motion.polyline import simplify_polyline
+
+#: A piece whose top is within this above a grasped cable's bottom is what the cable rests on [m].
+SUPPORT_TOL_M = 1e-3
 
 
 def lift_for_fingers(
@@ -51,16 +56,22 @@ def lift_for_fingers(
     if reach_m <= 0 or not footprints.items or len(points) < 2:
         return points
     samples, knots = _densified(points, step_m)
-    need, highest = _needed_height(samples, footprints, reach_m, clearance_m + footprints.radius_m)
-    if need[0] > samples[0, 2] + tol_m:
-        piece = footprints.names[int(highest[0])] if footprints.names else f"#{highest[0]}"
+    above_top = clearance_m + footprints.radius_m
+    need, highest = _needed_height(samples, footprints, reach_m, above_top)
+    # at the grasp the fingertips close at the cable's bottom: what it rests on is below them
+    bottom = samples[0, 2] - footprints.radius_m + SUPPORT_TOL_M
+    grasp_need, grasp_piece = _needed_height(samples[:1], footprints, reach_m, above_top, bottom)
+    if grasp_need[0] > samples[0, 2] + tol_m:
+        piece_index = int(grasp_piece[0])
+        piece = footprints.names[piece_index] if footprints.names else f"#{piece_index}"
         raise MotionError(
             f"no gripper can grasp the cable at {np.round(samples[0], 4).tolist()} m (board "
             f"frame): fixture piece {piece!r} lies within the fingers' reach {reach_m * 1e3:.0f} "
             f"mm and above their tips (the held point would have to be "
-            f"{(need[0] - samples[0, 2]) * 1e3:.1f} mm higher); valid grasps have the fingers' "
-            f"room clear down to the cable"
+            f"{(grasp_need[0] - samples[0, 2]) * 1e3:.1f} mm higher); valid grasps have the "
+            f"fingers' room clear down to the cable"
         )
+    need[0] = min(need[0], samples[0, 2])  # the grasp itself is fine (checked above)
     need[1:] = np.maximum(need[1:], np.maximum(need[:-1], np.r_[need[2:], need[-1]]))
     if not (need[1:] > samples[1:, 2]).any():
         return points  # the fingers clear everything: the knots as they are
@@ -91,11 +102,16 @@ def _densified(points: np.ndarray, step_m: float) -> tuple[np.ndarray, np.ndarra
 
 
 def _needed_height(
-    samples: np.ndarray, footprints: Footprints, reach_m: float, above_top_m: float
+    samples: np.ndarray,
+    footprints: Footprints,
+    reach_m: float,
+    above_top_m: float,
+    supports_below_m: float = -np.inf,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Lowest held-point height where the fingers clear every piece in reach, per sample.
 
-    Returns the (N,) heights and the (N,) pieces that set them.
+    Pieces whose top is at or below ``supports_below_m`` do not count (what a grasped cable
+    rests on). Returns the (N,) heights and the (N,) pieces that set them.
     """
     grown = footprints.grown(reach_m)
     lo, hi = samples[:, :2].min(axis=0), samples[:, :2].max(axis=0)
@@ -107,6 +123,7 @@ def _needed_height(
         planes = grown.planes[near]  # (near, rows, 3)
         values = np.einsum("phd,nd->pnh", planes[:, :, :2], samples[:, :2])
         within = (values + planes[:, None, :, 2]).max(axis=2) <= 0.0  # (near, N)
+        within &= (footprints.heights_m[near, 1] > supports_below_m)[:, None]
         tops = footprints.heights_m[near, 1][:, None] + above_top_m
         heights = np.where(within, tops, -np.inf)
         need, piece = heights.max(axis=0), near[heights.argmax(axis=0)]

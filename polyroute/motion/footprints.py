@@ -125,6 +125,19 @@ class Footprints:
         )
         return not bool(hit.any())
 
+    def support_top(self, point: np.ndarray) -> float:
+        """Top of the highest piece under a cable lying at ``point`` (board frame) [m].
+
+        The pieces whose footprint holds the point and whose top is at or below the cable's
+        bottom (``radius_m`` under the point, 1 mm tolerance): what the cable rests on, which
+        the fingertips stop above. The board top, 0, when none is.
+        """
+        if not self.items:
+            return 0.0
+        tops = self._z[:, 1]
+        under = (self.bounds(point[:2])[:, 0] <= 0.0) & (tops <= point[2] - self.radius_m + 1e-3)
+        return float(max(tops[under].max(), 0.0)) if under.any() else 0.0
+
     def headroom(self, point: np.ndarray) -> float:
         """Highest a grasp at ``point`` can be lifted straight up: under any piece above it [m].
 

@@ -185,9 +185,9 @@ def _column(equations: np.ndarray) -> np.ndarray:
 _FLAT_NORMAL_Z = 1e-6
 
 #: Pieces whose top is more than this below a point do not count for its clearance: the
-#: cable's radius (the fingertips close at its bottom) and the fingers' clearance above a
-#: piece they pass over (:class:`polyroute.motion.CarryOptions`) [m].
-_TOP_BELOW_M = 0.003 + 0.003
+#: cable's radius (the fingertips close at its bottom, above what it rests on) less the 1 mm
+#: the fingers allow a support (:data:`polyroute.motion.fingers.SUPPORT_TOL_M`) [m].
+_TOP_BELOW_M = 0.003 - 0.001
 
 
 def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray:
@@ -195,7 +195,8 @@ def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray
 
     A piece counts as its column (a gripper from above meets a deck's column before the deck),
     and only when its top is less than :data:`_TOP_BELOW_M` below the point (a piece further
-    below is one the fingers pass over). ``inf`` where no piece counts.
+    below is what the cable rests on, or one the fingertips stay above). ``inf`` where no
+    piece counts.
     """
     planes, counts, tops = _piece_planes(graph)
     points = np.ascontiguousarray(np.asarray(points_m, dtype=float).reshape(-1, 3))

@@ -145,15 +145,20 @@ class MotionFollower:
     ) -> tuple[StepMotion, GripperMotion]:
         o = self.options
         top = self.board.top_z_m
-        tcp_grasp = grasp_point(motion.grasp_m, board_top_z_m=top, cable_radius_m=self.radius_m,
+        T_board_world = inverse(self.board.T_world_board)
+        rests_on = self.footprints.support_top(T_board_world[:3, :3] @ motion.grasp_m
+                                               + T_board_world[:3, 3])  # fmt: skip
+        tcp_grasp = grasp_point(motion.grasp_m, board_top_z_m=top + rests_on,
+                                cable_radius_m=self.radius_m,
                                 board_clearance_m=o.grasp_board_clearance_m)  # fmt: skip
         offset = motion.grasp_m - tcp_grasp
         if offset[2] <= 0.0:
             raise MotionPlanningError(
                 name, "grasp",
                 f"the fingertips cannot get below the cable's centre line: the grasp is "
-                f"{(motion.grasp_m[2] - top) * 1e3:.1f} mm above the board top, the fingertips "
-                f"stop {o.grasp_board_clearance_m * 1e3:.1f} mm above it",
+                f"{(motion.grasp_m[2] - top - rests_on) * 1e3:.1f} mm above what it rests on "
+                f"(the board or a piece's top), the fingertips stop "
+                f"{o.grasp_board_clearance_m * 1e3:.1f} mm above that",
                 None,
             )  # fmt: skip
         floor = top + o.grasp_board_clearance_m
