@@ -17,7 +17,7 @@ are the way. Everything is computed in the board frame and returned in the world
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -70,6 +70,12 @@ class GripperMotion:
         source: ``gripper`` (the modelled gripper's path) or ``robot`` (the robot's TCP path).
         time_s: (N,) time of each knot from the grasp [s], or ``None`` when untimed (the
             simulators then move at their gripper speed).
+        lead_m: cable length ahead of the grasp, out to the cable end that far from it, that
+            the gripper pushes along its own path (a short stiff end guided into a channel:
+            :func:`~polyroute.motion.push.plan_push`) [m]; 0: the cable is only dragged.
+        ahead_m: (K, 3) the pushed end's way on from where it lies, in order [m, world]: the
+            lead slides along the stub as it lies, then along these knots, as far as the grasp
+            has walked (an arm's path runs the grasp, the lead keeps to this way).
     """
 
     carry_m: np.ndarray
@@ -77,6 +83,8 @@ class GripperMotion:
     place_tangent: np.ndarray | None = None
     source: Literal["gripper", "robot"] = "gripper"
     time_s: np.ndarray | None = None
+    lead_m: float = 0.0
+    ahead_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self) -> None:
         carry = np.array(self.carry_m, dtype=float)
@@ -100,6 +108,14 @@ class GripperMotion:
                 raise MotionError("turn must hold one finite fraction per knot")
         turn.setflags(write=False)
         object.__setattr__(self, "turn", turn)
+        if not np.isfinite(self.lead_m) or self.lead_m < 0:
+            raise MotionError(f"lead_m must be a length of at least 0 [m], got {self.lead_m!r}")
+        ahead = np.array(self.ahead_m, dtype=float).reshape(-1, 3)
+        if not np.isfinite(ahead).all():
+            raise MotionError("a gripper motion's ahead_m knots must be finite [m]")
+        ahead.setflags(write=False)
+        object.__setattr__(self, "lead_m", float(self.lead_m))
+        object.__setattr__(self, "ahead_m", ahead)
 
     @classmethod
     def from_tcp_path(

@@ -10,7 +10,7 @@ the motion it really runs (its TCP path); the simulator executes that motion (``
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -45,19 +45,33 @@ def run_step(
     via_m: Sequence[np.ndarray] = (),
     hold_m: Sequence[np.ndarray] = (),
     robot: Any | None = None,
+    push: bool = False,
 ) -> StepRun:
     """Make the step's motion from ``pick_m``, have ``robot`` run it, execute it on the cable.
+
+    ``push``: ``pick_m`` is by a cable end, and that end is pushed ahead of the fingers along
+    ``via_m`` to ``place_m`` (``simulator.push_motion``: :func:`polyroute.motion.push.plan_push`)
+    instead of carried; an arm runs the held point's path and the same lead is pushed ahead.
 
     Raises:
         SimulationError: the motion cannot be made or executed.
         RobotError: the arm cannot run the motion (nothing was executed).
     """
-    motion = simulator.gripper_motion(
-        pick_m, place_m, pick_m=pick_m, place_tangent=place_tangent, via_m=via_m
-    )
+    if push:
+        points = simulator.cable_points()
+        near = np.linalg.norm(points[[0, -1]] - np.asarray(pick_m, dtype=float), axis=1)
+        end = "head" if near[0] <= near[1] else "tail"
+        motion = simulator.push_motion(end, place_m, via_m=via_m)
+    else:
+        motion = simulator.gripper_motion(
+            pick_m, place_m, pick_m=pick_m, place_tangent=place_tangent, via_m=via_m
+        )
     record = None
     if robot is not None:
+        planned = motion
         record, motion = robot.follow(name, motion, grasp_tangent=grasp_tangent)
+        if planned.lead_m > 0:  # the arm holds the same stub and pushes it along its own way
+            motion = replace(motion, lead_m=planned.lead_m, ahead_m=planned.ahead_m)
     return StepRun(motion, simulator.execute(motion, hold_m=hold_m), record)
 
 

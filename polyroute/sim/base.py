@@ -14,13 +14,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
 from polyroute.errors import PolyrouteError
 from polyroute.motion.carry import CarryOptions, GripperMotion, plan_carry
 from polyroute.motion.footprints import Footprints
+from polyroute.motion.push import plan_push
 
 
 class SimulationError(PolyrouteError):
@@ -243,6 +244,31 @@ class ModelledGripper:
             pick_m=pick_m,
             place_tangent=place_tangent,
             via_m=[finite_point(v, "via_m") for v in via_m],
+            options=self.options.carry,
+        )
+
+    def push_motion(
+        self,
+        end: Literal["head", "tail"],
+        place_m: np.ndarray,
+        *,
+        via_m: Sequence[np.ndarray] = (),
+    ) -> GripperMotion:
+        """The modelled gripper's push of the cable's ``end`` along ``via_m`` to ``place_m``.
+
+        See :func:`polyroute.motion.push.plan_push`; the cable is taken as it lies now.
+
+        Raises:
+            SimulationError: malformed points.
+            MotionError: no gripper can push that end there.
+        """
+        return plan_push(
+            self.cable_points(),  # type: ignore[attr-defined]
+            end,
+            [finite_point(v, "via_m") for v in via_m],
+            finite_point(place_m, "place_m"),
+            self._footprints,
+            self.T_world_board,
             options=self.options.carry,
         )
 

@@ -67,6 +67,7 @@ from polyroute.sim.base import (
     finite_point,
 )
 from polyroute.sim.kinematic_fixtures import fixture_arrays
+from polyroute.sim.kinematic_lead import push
 from polyroute.sim.kinematic_records import KinematicOptions, KinematicTrace
 from polyroute.transforms import inverse, transform_points
 
@@ -240,9 +241,16 @@ class KinematicCableSimulator(ModelledGripper):
                 nodes[grasp] = grasp_point
                 steps = _step_count(path, o.step_m) if o.trace else 0
                 trace = np.full((steps, k.TRACE_COLUMNS), np.nan)
-                walked, outcome, node, piece = k.drag(
-                    nodes, grasp, path, o.step_m, pinned, rest, *fixtures, trace
-                )
+                if motion.lead_m > 0:  # a push: the lead slides ahead of the grasp
+                    ahead = transform_points(to_board, motion.ahead_m).reshape(-1, 3)
+                    walked, outcome, node, piece = push(
+                        k, nodes, grasp, path, ahead, motion.lead_m, rest, pinned, fixtures,
+                        o.step_m, self._check_path, lambda g, p: self._record("push", g, p),
+                    )  # fmt: skip
+                else:
+                    walked, outcome, node, piece = k.drag(
+                        nodes, grasp, path, o.step_m, pinned, rest, *fixtures, trace
+                    )
                 self._rows += [("drag", row) for row in trace if np.isfinite(row[0])]
                 if outcome == k.CAUGHT:
                     what = f"node {node} behind the grasp cannot follow the gripper without "

@@ -60,7 +60,7 @@ class KinematicTrace:
     place tangent (``"lay"``), each settle (``"settle"``).
 
     Attributes:
-        phase: (S,) what each row follows: ``"drag"``, ``"lay"`` or ``"settle"``.
+        phase: (S,) what each row follows: ``"drag"``, ``"push"``, ``"lay"`` or ``"settle"``.
         grasp_offset_m: (S,) distance from the grasped node to the gripper's point [m] (0 after
             a reset or a plain settle).
         strain: (S,) largest segment length over the rest length, less 1.
