@@ -20,7 +20,7 @@ default: a lone UR3) steps have no hold points.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -213,7 +213,7 @@ class _Run:
                     int(plan.cost),
                     move.result,
                     move.distance,
-                    move.n_steps,
+                    len(choice.move.steps),  # a step under a deck is a stage, a push, a pull
                     choice.why,
                 )
             )
@@ -268,11 +268,14 @@ class _Run:
                     via_m=step.via_m,
                     hold_m=step.hold_m,  # none with one arm: the other arms hold these
                     robot=self.robot,
+                    push=step.phase == "push",
                 )
             except (RobotError, MotionError) as exc:
                 config = config or _encoded(sim, self.graph, self.encode_options)
                 return config, (k, f"{name} ({step.phase}): {exc}")
             config = _encoded(sim, self.graph, self.encode_options)
+            if step.phase == "push":  # held a stub behind the end, where the motion grasped
+                pick = replace(pick, position_m=np.array(run.motion.grasp_m))
             self._add_steps(index, (step,), tuple(config.vertices), pick=pick, k=k,
                             motion=run.motion)  # fmt: skip
         assert config is not None
@@ -318,6 +321,9 @@ def _describe(step: MoveStep, pick: CablePoint) -> str:
         "free_end": "free the end by the tunnel",
         "thread": "thread the end through the tunnel",
         "restore": "lay the end back",
+        "stage": "bring the end to the tunnel mouth",
+        "push": "push the end through the tunnel",
+        "pull": "pull the end on beyond the tunnel",
     }[step.phase]
     grasp = f"the {step.pick_end}" if step.pick_end else f"cell {pick.vertex}"
     to = "beside the board" if step.place.vertex == OUTSIDE else f"cell {step.place.vertex}"

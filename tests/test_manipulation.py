@@ -86,8 +86,9 @@ def test_without_a_simulator_the_first_move_only(nist, seed, with_goal_points):
         # a walk that lowers the distance, as predicted; the distance is the plan's cost model
         assert g.is_walk(step.predicted)
         assert step.predicted_distance == edit_distance(step.predicted, goal.vertices, graph=g)
-        assert step.predicted_distance < d
-        d = step.predicted_distance
+        if step.phase not in ("stage", "push"):  # these carry their step's prediction
+            assert step.predicted_distance < d
+            d = step.predicted_distance
         assert step.executed is None and step.as_predicted is None
         assert np.isclose(np.linalg.norm(step.pick.tangent), 1.0)
         if k == 0:  # picked where the cable lies, never in a tunnel cell
@@ -204,7 +205,12 @@ def test_a_simulated_end_step_grasps_the_end_as_it_lies(nist, kinematic):
             seg = np.linalg.norm(ab, axis=1)
             arc = float(seg[:k].sum() + t[k] * seg[k])
             from_end = arc if s.pick_end == "head" else float(seg.sum()) - arc
-            assert from_end <= END_REACH_M + 1e-9
+            # within reach of the end, or within a quarter of the cable when the end has no
+            # room for the fingers (end_grasp); a push holds the cable its stub behind the end
+            reach = max(END_REACH_M, 0.25 * float(seg.sum()))
+            if s.phase == "push":
+                reach = s.motion.lead_m + 0.01
+            assert from_end <= reach + 1e-9, (s.name, s.phase)
         else:
             gaps = np.linalg.norm(points - s.pick.position_m, axis=1)
             assert gaps.min() < 0.01

@@ -209,8 +209,9 @@ def test_points_of_the_steps(loaded_scenes, name, with_goal_points):
                     goal=goal if with_goal_points else None,
                     variant=variant,
                 )
-                assert len(realised.steps) == move.n_steps
-                for k, step in enumerate(realised.steps):
+                groups = _symbolic_groups(realised.steps)
+                assert len(groups) == move.n_steps
+                for k, step in ((k, s) for k, group in enumerate(groups) for s in group):
                     assert step.result == move.steps[k].result
                     assert all(p.shape == (3,) and np.isfinite(p).all() for p in step.via_m)
                     assert np.isfinite(step.place.position_m).all()
@@ -229,6 +230,21 @@ def test_points_of_the_steps(loaded_scenes, name, with_goal_points):
                 first = realised.steps[0]
                 if move.kind != "stretch" and first.pick_end is not None:
                     assert_end_grasp(g, current, first.pick.sample, move.end)
+
+
+def _symbolic_groups(steps):
+    """Realised steps grouped by the symbolic step they make: one, or the stage, push and pull
+    of a step whose way passes under a deck (:mod:`polyroute.moves.push`; a pull under a
+    further deck is staged, pushed and pulled in turn)."""
+    groups = []
+    for s in steps:
+        previous = groups[-1][-1].phase if groups else None
+        joins = s.phase == "pull" or (s.phase, previous) in (("push", "stage"), ("stage", "pull"))
+        if joins:
+            groups[-1].append(s)
+        else:
+            groups.append([s])
+    return groups
 
 
 def assert_end_grasp(g, cable, sample, end):

@@ -12,9 +12,13 @@ their points on the current cable and in the work cell:
   from the left anchor's portal along the goal stretch to the goal stretch's middle; the two
   anchors are the hold points.
 - ``free_end``: lay the end in the staging cell, by the tunnel entrance.
-- ``thread``: grasp the end, lead it through the tunnel cell (the current cable's own samples
-  under the deck), then along the goal stretch from the anchor outward.
+- ``thread``: grasp the end, lead it through the tunnel cell (straight to the current cable's
+  first sample beyond it, then its samples back to the anchor), then along the goal stretch
+  from the anchor outward.
 - ``restore``: grasp the end, lay it along one more goal element.
+- ``stage``, ``push``, ``pull``: an end step whose way passes under a deck, split where it
+  does (:mod:`polyroute.moves.push`): fingers never go under a deck, they push the end
+  through and pull it on from the far side.
 
 ``variant`` (the loop's retry of a move tried before on the same configuration) puts the last
 place point elsewhere in its cell: the cell's centre, then a quarter and three quarters along
@@ -27,14 +31,15 @@ along the cable first; with one arm (a lone UR3) it gets none.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from polyroute.cables import portal_point
 from polyroute.encoding import Configuration
 from polyroute.errors import ManipulationError
 from polyroute.graph import KeepOut, SpatialGraph
+from polyroute.locate import locator_for
+from polyroute.motion.carry import CarryOptions
+from polyroute.motion.footprints import Footprints
 from polyroute.moves.outside import kept_out_cell_place, kept_out_place, round_disk
 from polyroute.moves.points import (
     GRIPPER_ROOM_M,
@@ -45,66 +50,18 @@ from polyroute.moves.points import (
     cable_point,
     end_grasp,
 )
-from polyroute.moves.symbolic import End, StepPhase, SymbolicMove, SymbolicStep
+from polyroute.moves.push import pushed_steps
+from polyroute.moves.samples import arc_middle, element_of, simplified, stretch_m, thin
+from polyroute.moves.steps import Move, MoveStep
+from polyroute.moves.symbolic import End, SymbolicMove, SymbolicStep
 from polyroute.sequences import OUTSIDE
 from polyroute.transforms import inverse, transform_points
 
-#: Spacing of via points taken from the goal cable [m].
-VIA_SPACING_M = 0.02
-#: Via points are dropped where the path without them stays this close to them [m].
-VIA_TOLERANCE_M = 0.003
+#: The modelled fingers' reach from the held point (:class:`polyroute.motion.CarryOptions`) [m].
+FINGER_REACH_M = CarryOptions().finger_reach_m
 #: A place moved out of the robot base's disk keeps this much more than the cable's height
 #: (centre line) to every fixture piece [m].
 PLACE_CLEARANCE_M = 0.002
-
-
-@dataclass(frozen=True, eq=False)
-class MoveStep:
-    """One pick and place of a move, in the work cell.
-
-    Attributes:
-        phase: ``end``, ``stretch``, ``free_end``, ``thread`` or ``restore``.
-        pick: where the step grasps the cable, as planned on the cable before the move.
-        pick_end: ``head`` or ``tail``: grasp that end of the cable as it lies when the step
-            starts (``pick`` is where it was planned), else ``None``.
-        place: where the grasped point is put down.
-        via_m: (3,) world points the grasped point is carried through, in order, between the
-            pick and the place (may be empty).
-        hold_m: world points on the anchors that the other arms may hold still (at most
-            ``arms - 1``, nearest the grasp first; none with one arm).
-        result: the predicted configuration after the step (a walk).
-        distance: its predicted edit distance to the goal.
-        tunnel: the step leads the cable through a tunnel cell or lays it into one.
-    """
-
-    phase: StepPhase
-    pick: CablePoint
-    pick_end: End | None
-    place: PlacePoint
-    via_m: tuple[np.ndarray, ...]
-    hold_m: tuple[np.ndarray, ...]
-    result: tuple[int, ...]
-    distance: int
-    tunnel: bool
-
-
-@dataclass(frozen=True, eq=False)
-class Move:
-    """A symbolic move with the points of its steps.
-
-    Attributes:
-        symbolic: the move on sequences.
-        steps: its steps, in order.
-        variant: the place variant (0: the first choice).
-        slack_m: the current stretch's length less the goal stretch's [m] (with goal points;
-            ``None`` without): negative when laying the goal stretch takes more cable than the
-            stretch has, which the rest of the cable gives.
-    """
-
-    symbolic: SymbolicMove
-    steps: tuple[MoveStep, ...]
-    variant: int = 0
-    slack_m: float | None = None
 
 
 def realise(
@@ -117,18 +74,23 @@ def realise(
     cable_height_m: float = 0.003,
     keep_out: KeepOut | None = None,
     arms: int = 1,
+    push_under_decks: bool = True,
 ) -> Move:
     """The points of ``move``'s steps on ``current`` towards ``goal`` (points or ``None``).
 
     ``keep_out``: outside places stay out of this disk (a robot base's, see
     :meth:`SpatialGraph.outside_point`); ``None``: no robot is known. ``arms``: the arms that
     can grasp the cable; each step gets at most ``arms - 1`` hold points (none with one).
+    ``push_under_decks``: split a thread step whose way passes under a deck into stage, push
+    and pull (:mod:`polyroute.moves.push`; off by default: on nist_board's 20-trial study it
+    matched 15 goals against 16 without, docs/motion.md).
 
     Raises:
         ManipulationError: ``arms`` is not a positive integer.
     """
     arms = checked_arms(arms)
     realiser = _Realiser(move, graph, current, goal, variant, cable_height_m, keep_out, arms)
+    realiser.push_under_decks = push_under_decks
     return Move(move, tuple(realiser), variant, realiser.slack_m())
 
 
@@ -161,6 +123,8 @@ class _Realiser:
         self.move, self.graph, self.current, self.variant = move, graph, current, variant
         self.height_m, self.keep_out, self.arms = height_m, keep_out, arms
         self.grasp = Graspable(current, graph, keep_out)
+        self.footprints: Footprints | None = None
+        self.push_under_decks = True
         self.places = GoalPlaces(graph, goal, move.reversed)
         self.points = goal is not None and len(self.places.spans) == len(move.goal)
         if self.points:
@@ -171,10 +135,32 @@ class _Realiser:
         move = self.move
         last = len(move.steps) - 1
         tip_at: np.ndarray | None = None  # where the grasped end lies after a previous step
+        samples = self.current.samples_m
+        behind = samples if move.end == "head" else samples[::-1]  # the cable from the end
         for k, step in enumerate(move.steps):
             out = self._step(step, tip_at, k == last)
-            tip_at = out.place.position_m
-            yield out
+            parts = (out,)
+            if self.push_under_decks:
+                T_board_world = inverse(self.graph.T_world_board)
+                parts = pushed_steps(out, self._footprints(), T_board_world,
+                                     reach_m=FINGER_REACH_M, behind_m=behind,
+                                     locate=self._locate)  # fmt: skip
+            for part in parts:
+                tip_at = part.place.position_m
+                if part.pick_end is not None:  # the cable trails the end along its way
+                    way = [part.place.position_m, *part.via_m[::-1], part.pick.position_m]
+                    behind = np.vstack([np.array(way), behind])
+                yield part
+
+    def _locate(self, point_m: np.ndarray) -> int:
+        return int(locator_for(self.graph).locate(np.asarray(point_m)[None])[0])
+
+    def _footprints(self) -> Footprints:
+        """The fixtures seen from above (board frame), for the ways under a deck."""
+        if self.footprints is None:
+            T_board_world = inverse(self.graph.T_world_board)
+            self.footprints = Footprints(self.graph.fixture_pieces, T_board_world, self.height_m)
+        return self.footprints
 
     # -- steps ---------------------------------------------------------------------------------
 
@@ -203,7 +189,7 @@ class _Realiser:
         if self.keep_out is not None:
             via = round_disk(self.graph, pick.position_m, tuple(via), place.position_m,
                              self.keep_out)  # fmt: skip
-        via = _simplified(pick.position_m, via, place.position_m)
+        via = simplified(pick.position_m, via, place.position_m)
         return MoveStep(
             step.phase, pick, pick_end, place, via, holds, step.result, step.distance, tunnel
         )
@@ -231,7 +217,7 @@ class _Realiser:
         c, move = self.current, self.move
         lo, hi = c.spans[move.i1 - 1][1], c.spans[move.i2][0]
         if hi > lo:
-            target = _arc_middle(c.arc_length_m, lo, hi)
+            target = arc_middle(c.arc_length_m, lo, hi)
             k = self.grasp.best_near(lo, hi, target, enough_m=GRIPPER_ROOM_M)
         else:  # nothing between the anchors: grasp at their crossing
             a, b = c.spans[move.i1 - 1][0], c.spans[move.i2][1]
@@ -253,10 +239,10 @@ class _Realiser:
         spans = self.places.spans
         lo, hi = spans[j1 - 1][1], spans[j2][0]
         if hi > lo:
-            k = self.places.roomy(lo, hi, target=_arc_middle(self.goal_arc, lo, hi))
+            k = self.places.roomy(lo, hi, target=arc_middle(self.goal_arc, lo, hi))
         else:
             k = lo
-        element = _element_of(spans, k)
+        element = element_of(spans, k)
         k = self.places.in_cell(k, spans[element], g[element])
         place = PlacePoint(self.places.samples[k], self.places.tangent(k), g[element], "goal cable")
         via = self._thinned(range(lo, k))
@@ -280,7 +266,7 @@ class _Realiser:
             mouth = self.grasp.best_near(a, b, b - 1 if head else a, enough_m=GRIPPER_ROOM_M)
             indices = range(tip, mouth) if head else range(tip, mouth, -1)
             place = PlacePoint(c.samples_m[mouth], None, staging, "cell")
-            return place, _thin(c.samples_m, c.arc_length_m, indices)
+            return place, thin(c.samples_m, c.arc_length_m, indices)
         centre = self.graph.representative_point(staging, height_m=self.height_m)
         rest = step.result  # the cable after the step: the staging cell, then toward the tunnel
         toward = (rest[1] if head else rest[-2]) if len(rest) > 1 else c.vertices[i]
@@ -292,11 +278,11 @@ class _Realiser:
     def _end_place(
         self, step: SymbolicStep, offset_m: float, last: bool
     ) -> tuple[PlacePoint, tuple[np.ndarray, ...]]:
-        """Carry the end through the tunnel (a thread step), then along ``step.lay`` outward."""
+        """Carry the end along ``step.lay`` outward (a thread step: once through the tunnel)."""
         move, g = self.move, self.move.goal
         a, b = step.lay  # type: ignore[misc]
         head = move.end == "head"
-        through = self._through(step) if step.phase == "thread" else []
+        through: list[np.ndarray] = []  # a thread step's retrace leads it through
         outer = a if head else b - 1  # the goal element the step ends in
         if not self.points:
             order = list(range(b - 1, a - 1, -1)) if head else list(range(a, b))
@@ -326,7 +312,7 @@ class _Realiser:
             if b == len(g) and offset_m > 0:
                 k = int(np.searchsorted(self.goal_arc, self.goal_arc[-1] - offset_m))
         k = int(min(max(k, 0), len(samples) - 1))
-        element = _element_of(spans, k)
+        element = element_of(spans, k)
         k = self.places.in_cell(k, spans[element], g[element])
         via = self._thinned(range(hi - 1, k, -1) if head else range(lo, k))
         place = PlacePoint(samples[k], self.places.tangent(k), g[element], "goal cable")
@@ -354,30 +340,14 @@ class _Realiser:
         else:
             stop = -1 if anchor is None else anchor
             indices = range(tip, stop, -1)
-        return _thin(c.samples_m, c.arc_length_m, indices)
-
-    def _through(self, step: SymbolicStep) -> list[np.ndarray]:
-        """Points leading the end through the tunnel element ``step.through``, end side first."""
-        c, i = self.current, int(step.through)  # type: ignore[arg-type]
-        head = self.move.end == "head"
-        near, far = (i - 1, i + 1) if head else (i + 1, i - 1)
-        vs = c.vertices
-        out = []
-        if 0 <= near < len(vs) and self.graph.has_edge(vs[near], vs[i]):
-            out.append(portal_point(self.graph, vs[near], vs[i], height_m=self.height_m))
-        a, b = c.spans[i]
-        under = list(range(a, b)) if head else list(range(b - 1, a - 1, -1))
-        out.extend(c.samples_m[k] for k in under[:: max(len(under) // 4, 1)])
-        if 0 <= far < len(vs) and self.graph.has_edge(vs[i], vs[far]):
-            out.append(portal_point(self.graph, vs[i], vs[far], height_m=self.height_m))
-        return out
+        return thin(c.samples_m, c.arc_length_m, indices)
 
     def slack_m(self) -> float | None:
         """The current stretch's arc length less the goal stretch's (``None``: no goal points)."""
         if not self.points:
             return None
         move, c = self.move, self.current
-        return _stretch_m(c.arc_length_m, c.spans, move.i1, move.i2) - _stretch_m(
+        return stretch_m(c.arc_length_m, c.spans, move.i1, move.i2) - stretch_m(
             self.goal_arc, self.places.spans, move.j1, move.j2
         )
 
@@ -402,7 +372,7 @@ class _Realiser:
 
     def _thinned(self, indices: range) -> tuple[np.ndarray, ...]:
         """Goal samples of ``indices`` about :data:`VIA_SPACING_M` apart (the first kept)."""
-        return _thin(self.places.samples, self.goal_arc, indices)
+        return thin(self.places.samples, self.goal_arc, indices)
 
     def _cell_place(self, vertex: int, neighbour: int | None = None) -> PlacePoint:
         """A place in ``vertex``; outside, just beyond the side wall by ``neighbour``'s portal."""
@@ -473,63 +443,3 @@ class _Realiser:
         return PlacePoint(
             self.places.samples[k], self.places.tangent(k), place.vertex, "goal cable"
         )
-
-
-def _simplified(
-    start_m: np.ndarray, via: tuple[np.ndarray, ...], end_m: np.ndarray
-) -> tuple[np.ndarray, ...]:
-    """``via`` less the points the path from ``start_m`` to ``end_m`` passes within tolerance.
-
-    Ramer-Douglas-Peucker on the whole path: every point left out lies within
-    :data:`VIA_TOLERANCE_M` of the simplified path (fewer waypoints for the gripper).
-    """
-    if len(via) < 2:
-        return via
-    path = np.array([start_m, *via, end_m], dtype=float)
-    keep = np.zeros(len(path), dtype=bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, len(path) - 1)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        ab = path[b] - path[a]
-        t = np.clip((path[a + 1 : b] - path[a]) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0)
-        gaps = np.linalg.norm(path[a + 1 : b] - (path[a] + t[:, None] * ab), axis=1)
-        k = int(np.argmax(gaps))
-        if gaps[k] > VIA_TOLERANCE_M:
-            keep[a + 1 + k] = True
-            stack.extend(((a, a + 1 + k), (a + 1 + k, b)))
-    return tuple(via[k - 1] for k in range(1, len(path) - 1) if keep[k])
-
-
-def _thin(samples_m: np.ndarray, arc_m: np.ndarray, indices: range) -> tuple[np.ndarray, ...]:
-    """Samples of ``indices`` about :data:`VIA_SPACING_M` apart along the arc (the first kept)."""
-    out, last = [], None
-    for k in indices:
-        if last is None or abs(arc_m[k] - arc_m[last]) >= VIA_SPACING_M:
-            out.append(np.array(samples_m[k]))
-            last = k
-    return tuple(out)
-
-
-def _stretch_m(arc_m: np.ndarray, spans: tuple | list, a: int, b: int) -> float:
-    """Arc length of the cable between the anchors of elements ``[a, b)`` (or its ends)."""
-    lo = 0 if a == 0 else spans[a - 1][1]
-    hi = len(arc_m) - 1 if b >= len(spans) else spans[b][0]
-    lo, hi = min(lo, len(arc_m) - 1), min(hi, len(arc_m) - 1)
-    return float(arc_m[hi] - arc_m[lo])
-
-
-def _arc_middle(arc_m: np.ndarray, lo: int, hi: int) -> int:
-    """The index of ``[lo, hi)`` nearest the arc-length middle of that range."""
-    middle = 0.5 * (arc_m[lo] + arc_m[hi - 1])
-    return lo + int(np.argmin(np.abs(arc_m[lo:hi] - middle)))
-
-
-def _element_of(spans: list[tuple[int, int]] | tuple, sample: int) -> int:
-    """The element whose span holds ``sample``."""
-    for j, (a, b) in enumerate(spans):
-        if a <= sample < b:
-            return j
-    return len(spans) - 1 if sample >= spans[-1][0] else 0

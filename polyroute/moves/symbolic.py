@@ -45,7 +45,7 @@ from polyroute.routing import EditPlan, edit_distance, plan_route
 from polyroute.sequences import OUTSIDE, JunctionTable, reduce_slack
 
 MoveKind = Literal["end", "stretch", "thread"]
-StepPhase = Literal["end", "stretch", "free_end", "thread", "restore"]
+StepPhase = Literal["end", "stretch", "free_end", "thread", "restore", "stage", "push", "pull"]
 End = Literal["head", "tail"]
 
 #: Tiers of the ranking (lower first): the blocks of the plan's own orientation, those of the

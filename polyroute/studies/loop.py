@@ -221,7 +221,7 @@ def closed_loop(
                     pick = grasp.position_m
                 holds = step.hold_m
                 try:
-                    result = run_step(
+                    run = run_step(
                         sim,
                         f"a{actions + 1}",
                         pick_m=pick,
@@ -231,10 +231,14 @@ def closed_loop(
                         via_m=step.via_m,
                         hold_m=holds,
                         robot=follower,
-                    ).result
+                        push=step.phase == "push",
+                    )
                 except (RobotError, MotionError) as exc:  # no gripper can: try an alternative
                     refusals.append(f"a{actions + 1} ({step.phase}): {exc}")
                     break
+                result = run.result
+                if step.phase == "push":  # held a stub behind the end, where the motion grasped
+                    pick = run.motion.grasp_m
                 actions += 1
                 tunnel_steps += step.tunnel
                 step_sim += result.sim_time_s
