@@ -229,7 +229,7 @@ def _demo_plan(nist, sim):
 
 def test_bundled_demo_cables_are_threaded_under_the_bridge(nist, point_gripper):
     """The moves thread the bridge: with a point gripper, which may go under the deck (fingers
-    may not, and wait for a threading primitive: docs/motion.md)."""
+    may not: they push and pull, tests/test_thread_push.py and docs/motion.md)."""
     plan = _demo_plan(nist, point_gripper["nist_board"])
     assert plan.simulated and plan.steps
     assert {s.kind for s in plan.steps} <= {"end", "stretch", "thread"}

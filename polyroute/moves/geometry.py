@@ -82,8 +82,8 @@ def realise(
     :meth:`SpatialGraph.outside_point`); ``None``: no robot is known. ``arms``: the arms that
     can grasp the cable; each step gets at most ``arms - 1`` hold points (none with one).
     ``push_under_decks``: split a thread step whose way passes under a deck into stage, push
-    and pull (:mod:`polyroute.moves.push`; off by default: on nist_board's 20-trial study it
-    matched 15 goals against 16 without, docs/motion.md).
+    and pull where a push is predicted possible (:mod:`polyroute.moves.push`); ``False``: the
+    step as one carry, which the fingers lift over the deck.
 
     Raises:
         ManipulationError: ``arms`` is not a positive integer.
