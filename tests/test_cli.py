@@ -66,7 +66,11 @@ def test_route_json_with_robot(capsys):
     assert outcome["stopped"] in ("goal reached", "move limit 2 reached") or outcome[
         "stopped"
     ].startswith("the robot could not")
-    assert all(r.startswith("m") and "waypoint" in r for r in outcome["robot_refusals"])
+    # each refusal names its step and why: the arm's waypoints, or no gripper can (a push)
+    assert all(
+        r.startswith("m") and ("waypoint" in r or "no gripper can" in r)
+        for r in outcome["robot_refusals"]
+    )
     assert [m["step"] for m in doc["robot"]["steps"]] == [s["name"] for s in doc["steps"]]
     assert doc["steps"] or outcome["robot_refusals"]
     for motion in doc["robot"]["steps"]:

@@ -145,3 +145,30 @@ def test_the_demo_thread_is_a_push_and_a_pull_with_fingers(nist):
     pulls = [s for s in plan.steps if s.phase == "pull" and s.kind == "thread"]
     assert pulls and 8 not in pulls[0].executed
     assert pulls[0].executed[:6] == (-1, 10, 17, 12, 9, 5) == pulls[0].predicted[:6]
+
+
+def test_a_push_and_a_pull_thread_bridge_2_into_its_tunnel(nist, sim):
+    """bridge_2 (deck x in [0.058, 0.082], its tunnel along x at y = -0.06): the head lies west
+    of it, is pushed in and out of the east mouth, then grasped there and pulled on east. The
+    cable then runs through the tunnel cell, the head beyond the far mouth, and no motion
+    brought the fingers within reach of a deck."""
+    g = nist.graph
+    y = -0.06
+    cable = np.array([[0.028, y], [-0.02, y], [-0.02, -0.1], [-0.02, -0.18]])
+    sim.reset(np.column_stack([cable, np.full(len(cable), 0.003)]))
+    way = [np.array([x, y, 0.003]) for x in (0.058, 0.07, 0.082)]
+    push = sim.push_motion("head", np.array([0.107, y, 0.003]), via_m=way)
+    sim.execute(push)
+    head = sim.cable_points()[0]
+    assert head[0] > 0.082 + 0.02  # out of the far mouth, with room for the fingers
+    pull = sim.gripper_motion(head, np.array([0.15, y, 0.003]))
+    sim.execute(pull)
+    reach = CarryOptions().finger_reach_m
+    assert _deck_distance_m(g, push.carry_m) > reach
+    # the pull may pass a deck's reach only lifted above the deck
+    footprints, decks = _decks(g)
+    board = transform_points(inverse(g.T_world_board), pull.carry_m)
+    near = footprints.bounds(board[:, :2])[decks].min(axis=0) <= reach
+    assert (board[near, 2] > footprints.heights_m[decks, 1].max()).all()
+    config = encode(sim.cable_points(), g)
+    assert 6 in config.vertices and sim.cable_points()[0][0] > 0.13
