@@ -2,27 +2,30 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
+
+from polyroute.lazy import lazy_module
 
 
 def simplify_polyline(points: np.ndarray, tol_m: float) -> np.ndarray:
     """Indices of the knots that keep a polyline within ``tol_m`` of ``points``.
 
     The ends, and every knot where a straight run from the last kept knot would leave the
-    tolerance.
+    tolerance: from the kept knot ``a``, the run to ``j`` holds while every point between them
+    lies within ``tol_m`` of the segment ``a``-``j``; the first ``j`` where one does not makes
+    ``j - 1`` the next kept knot (:func:`polyroute.motion.polyline_kernel.greedy_knots`).
     """
-    keep, anchor = [0], 0
-    for j in range(2, len(points)):
-        a, b = points[anchor], points[j]
-        inner = points[anchor + 1 : j]
-        ab = b - a
-        t = np.clip((inner - a) @ ab / max(float(ab @ ab), 1e-18), 0.0, 1.0)
-        if np.linalg.norm(a + t[:, None] * ab - inner, axis=1).max() > tol_m:
-            anchor = j - 1
-            keep.append(anchor)
-    if len(points) > 1:
-        keep.append(len(points) - 1)
-    return np.array(keep)
+    points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+    if len(points) < 2:
+        return np.zeros(len(points), dtype=np.int64)
+    return _kernel().greedy_knots(points, float(tol_m))
+
+
+#: :mod:`polyroute.motion.polyline_kernel`, compiled (numba) on the first call.
+_kernel: Callable[[], Any] = lazy_module("polyroute.motion.polyline_kernel")
 
 
 def nearest_on_polyline(
