@@ -197,8 +197,8 @@ class _Realiser:
     def _tip_pick(self) -> tuple[CablePoint, End | None, float]:
         """A grasp of the end and its arc length from the end.
 
-        :func:`end_grasp`, or, when the end lies under a deck, the first sample out of the
-        tunnel cell.
+        :func:`end_grasp`, or, when the end lies under a deck, the sample nearest the end out
+        of the tunnel cell with room for the fingers (the first one out when none has).
         """
         c, head = self.current, self.move.end == "head"
         n = len(c.samples_m)
@@ -208,8 +208,10 @@ class _Realiser:
         if vertex == OUTSIDE or self.graph.graspable_mask[vertex + 1]:
             pick, arc_m = end_grasp(c, self.graph, end, keep_out=self.keep_out)
             return pick, end, arc_m
-        order = range(n) if head else range(n - 1, -1, -1)
-        inward = next((i for i in order if self.grasp.eligible[i]), k)
+        inward, roomy = self.grasp.room.nearest(0, n, k, GRIPPER_ROOM_M)
+        if not roomy:
+            order = range(n) if head else range(n - 1, -1, -1)
+            inward = next((i for i in order if self.grasp.eligible[i]), k)
         arc = abs(float(c.arc_length_m[inward] - c.arc_length_m[k]))
         return cable_point(c, inward), None, arc
 
