@@ -10,6 +10,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_manipulation import random_pair
@@ -129,3 +130,35 @@ def test_grasps_keep_out_of_the_base(nist, seed, radius_m, side) -> None:
         for end in ("head", "tail"):
             point, _ = end_grasp(config, graph, end, keep_out=disk)
             assert expected[point.sample]
+
+
+def test_an_end_under_a_deck_is_grasped_where_the_fingers_have_room(nist) -> None:
+    # a cable whose head lies under a bridge deck: the grasp is the sample nearest the head
+    # out of the tunnel with room for open fingers, not the first one out at the mouth
+    from polyroute.encoding import encode
+    from polyroute.errors import EncodingError
+    from polyroute.moves.geometry import _Realiser
+    from polyroute.moves.points import GRIPPER_ROOM_M
+
+    graph = nist.graph
+    tunnel = next(v for v in sorted(graph.tunnel_vertices) if not graph.graspable_mask[v + 1])
+    under = graph.representative_point(tunnel, height_m=0.003)
+    cable = None
+    for way in ([0.0, 0.08, 0.0], [0.0, -0.08, 0.0], [0.08, 0.0, 0.0], [-0.08, 0.0, 0.0]):
+        try:  # straight out of a mouth along the tunnel, across the open board
+            cable = encode(np.linspace(under, under + np.array(way), 60), graph)
+            break
+        except EncodingError:  # through a bridge leg: the other way
+            continue
+    assert cable is not None
+    assert graph.is_tunnel(int(cable.sample_vertices[0]))
+    move = SimpleNamespace(end="head", goal=(), reversed=False, steps=())
+    pick, end, arc_m = _Realiser(move, graph, cable, None, 0, 0.003)._tip_pick()
+    room = fixture_clearance_m(graph, cable.samples_m)
+    eligible = graph.graspable_mask[cable.sample_vertices + 1]
+    roomy = np.flatnonzero(eligible & (room >= GRIPPER_ROOM_M))
+    assert end is None and len(roomy)
+    assert pick.sample == roomy[0]  # the nearest to the head with room
+    first_out = int(np.flatnonzero(eligible)[0])
+    assert room[first_out] < GRIPPER_ROOM_M <= room[pick.sample]  # the mouth has none
+    assert arc_m == pytest.approx(cable.arc_length_m[pick.sample] - cable.arc_length_m[0])
