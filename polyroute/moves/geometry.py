@@ -35,12 +35,11 @@ import numpy as np
 
 from polyroute.cables import portal_point
 from polyroute.encoding import Configuration
-from polyroute.errors import ManipulationError
 from polyroute.graph import KeepOut, SpatialGraph
 from polyroute.locate import locator_for
 from polyroute.motion.carry import CarryOptions
 from polyroute.motion.footprints import Footprints
-from polyroute.moves.outside import kept_out_cell_place, kept_out_place, round_disk
+from polyroute.moves.outside import place_out_of_disk, round_disk
 from polyroute.moves.points import (
     GRIPPER_ROOM_M,
     CablePoint,
@@ -52,10 +51,10 @@ from polyroute.moves.points import (
 )
 from polyroute.moves.push import pushed_steps
 from polyroute.moves.samples import arc_middle, element_of, simplified, stretch_m, thin
-from polyroute.moves.steps import Move, MoveStep
+from polyroute.moves.steps import Move, MoveStep, checked_arms
 from polyroute.moves.symbolic import End, SymbolicMove, SymbolicStep
 from polyroute.sequences import OUTSIDE
-from polyroute.transforms import inverse, transform_points
+from polyroute.transforms import inverse
 
 #: The modelled fingers' reach from the held point (:class:`polyroute.motion.CarryOptions`) [m].
 FINGER_REACH_M = CarryOptions().finger_reach_m
@@ -92,20 +91,6 @@ def realise(
     realiser = _Realiser(move, graph, current, goal, variant, cable_height_m, keep_out, arms)
     realiser.push_under_decks = push_under_decks
     return Move(move, tuple(realiser), variant, realiser.slack_m())
-
-
-def checked_arms(arms: object) -> int:
-    """``arms`` when it is an integer of at least 1 (the arm that moves the cable).
-
-    Raises:
-        ManipulationError: it is not (a boolean, a float, zero or less).
-    """
-    if isinstance(arms, bool) or not isinstance(arms, int) or arms < 1:
-        raise ManipulationError(
-            f"arms must be an integer of at least 1 (one arm moves the cable, each other one "
-            f"may hold it), got {arms!r}"
-        )
-    return arms
 
 
 class _Realiser:
@@ -390,35 +375,11 @@ class _Realiser:
         return PlacePoint(point, None, vertex, "cell")
 
     def _kept_out(self, place: PlacePoint) -> PlacePoint:
-        """A place in the keep-out disk moved out of it, in the same cell; or as is.
-
-        An outside place slides along its wall beside the same cell
-        (:func:`polyroute.moves.outside.kept_out_place`), a place in a cell moves to the
-        nearest point of that cell out of the disk with room for the fingers
-        (:func:`~polyroute.moves.outside.kept_out_cell_place`).
-        """
-        keep_out = self.keep_out
-        if keep_out is None:
+        """``place`` out of the robot base's disk (:func:`~.outside.place_out_of_disk`)."""
+        if self.keep_out is None:
             return place
-        graph = self.graph
-        p_board = transform_points(inverse(graph.T_world_board), place.position_m[None])[0]
-        if keep_out.distance_m(p_board) >= keep_out.radius_m:
-            return place
-        if place.vertex != OUTSIDE:
-            point = kept_out_cell_place(
-                graph, place.position_m, place.vertex, keep_out,
-                clear_m=self.height_m + PLACE_CLEARANCE_M, room_m=GRIPPER_ROOM_M,
-            )  # fmt: skip
-            return place if point is None else PlacePoint(point, place.tangent, place.vertex,
-                                                           place.source)  # fmt: skip
-        if self.variant:
-            # a retry after a miss: a slide along the wall can need more cable than the move
-            # has to spare and pull the rest of it along; the place the plan meant is kept
-            return place
-        point = kept_out_place(graph, place.position_m, keep_out)
-        if point is None:
-            return place  # no place out of the disk beside that cell: the robot stage says so
-        return PlacePoint(point, place.tangent, OUTSIDE, place.source)
+        return place_out_of_disk(self.graph, place, self.keep_out, retry=bool(self.variant),
+                                 clear_m=self.height_m + PLACE_CLEARANCE_M)  # fmt: skip
 
     def _cell_path(self, order: list[int], *, entry: int | None) -> list[np.ndarray]:
         """Portal and cell points through goal elements ``order`` (from ``entry``'s portal)."""

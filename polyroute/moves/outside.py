@@ -18,7 +18,8 @@ import numpy as np
 from polyroute.errors import EncodingError
 from polyroute.graph import KeepOut, SpatialGraph
 from polyroute.locate import locator_for
-from polyroute.moves.points import fixture_clearance_m
+from polyroute.moves.points import GRIPPER_ROOM_M, PlacePoint, fixture_clearance_m
+from polyroute.sequences import OUTSIDE
 from polyroute.transforms import inverse, transform_points
 
 #: Candidate places along the wall line are this far apart [m].
@@ -69,6 +70,34 @@ def _cells_behind(graph: SpatialGraph, points_board: np.ndarray) -> np.ndarray |
         return locator_for(graph).locate(world)
     except EncodingError:
         return None  # a point inside a fixture deeper than the perception tolerance
+
+
+def place_out_of_disk(
+    graph: SpatialGraph, place: PlacePoint, keep_out: KeepOut, *, retry: bool, clear_m: float
+) -> PlacePoint:
+    """``place`` moved out of ``keep_out`` if it lies in the disk; else, or when it cannot, as is.
+
+    An outside place slides along its wall beside the same cell (:func:`kept_out_place`), but
+    not on a ``retry`` after a missed move: a slide can need more cable than the move has to
+    spare and pull the rest of it along, so the place the plan meant is kept. A place in a cell
+    moves to the nearest point of that cell out of the disk with room for the fingers
+    (:func:`kept_out_cell_place`, at least ``clear_m`` to the fixtures). A place that cannot be
+    moved stays: the robot stage says why it cannot reach it.
+    """
+    p_board = transform_points(inverse(graph.T_world_board), place.position_m[None])[0]
+    if keep_out.distance_m(p_board) >= keep_out.radius_m:
+        return place
+    if place.vertex != OUTSIDE:
+        point = kept_out_cell_place(
+            graph, place.position_m, place.vertex, keep_out, clear_m=clear_m,
+            room_m=GRIPPER_ROOM_M,
+        )  # fmt: skip
+    elif retry:
+        point = None
+    else:
+        point = kept_out_place(graph, place.position_m, keep_out)
+    return place if point is None else PlacePoint(point, place.tangent, place.vertex,
+                                                   place.source)  # fmt: skip
 
 
 #: Candidate places in a cell lie on a grid of this step over the cell's bounding box [m].

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from polyroute.errors import ManipulationError
 from polyroute.moves.points import CablePoint, PlacePoint
 from polyroute.moves.symbolic import End, StepPhase, SymbolicMove
 
@@ -59,3 +60,17 @@ class Move:
     steps: tuple[MoveStep, ...]
     variant: int = 0
     slack_m: float | None = None
+
+
+def checked_arms(arms: object) -> int:
+    """``arms`` when it is an integer of at least 1 (the arm that moves the cable).
+
+    Raises:
+        ManipulationError: it is not (a boolean, a float, zero or less).
+    """
+    if isinstance(arms, bool) or not isinstance(arms, int) or arms < 1:
+        raise ManipulationError(
+            f"arms must be an integer of at least 1 (one arm moves the cable, each other one "
+            f"may hold it), got {arms!r}"
+        )
+    return arms
