@@ -88,8 +88,9 @@ def realise(
         ManipulationError: ``arms`` is not a positive integer.
     """
     arms = checked_arms(arms)
-    realiser = _Realiser(move, graph, current, goal, variant, cable_height_m, keep_out, arms)
-    realiser.push_under_decks = push_under_decks
+    realiser = _Realiser(
+        move, graph, current, goal, variant, cable_height_m, keep_out, arms, push_under_decks
+    )
     return Move(move, tuple(realiser), variant, realiser.slack_m())
 
 
@@ -104,12 +105,12 @@ class _Realiser:
         height_m: float,
         keep_out: KeepOut | None = None,
         arms: int = 1,
+        push_under_decks: bool = True,
     ) -> None:
         self.move, self.graph, self.current, self.variant = move, graph, current, variant
         self.height_m, self.keep_out, self.arms = height_m, keep_out, arms
+        self.push_under_decks = push_under_decks
         self.grasp = Graspable(current, graph, keep_out)
-        self.footprints: Footprints | None = None
-        self.push_under_decks = True
         self.places = GoalPlaces(graph, goal, move.reversed)
         self.points = goal is not None and len(self.places.spans) == len(move.goal)
         if self.points:
@@ -141,11 +142,18 @@ class _Realiser:
         return int(locator_for(self.graph).locate(np.asarray(point_m)[None])[0])
 
     def _footprints(self) -> Footprints:
-        """The fixtures seen from above (board frame), for the ways under a deck."""
-        if self.footprints is None:
+        """The fixtures seen from above (board frame), for the ways under a deck.
+
+        Made once per graph and cable height (kept in ``graph.derived``): every move of every
+        decision realised on the graph sees the same footprints.
+        """
+        key = f"footprints at cable height {self.height_m!r}"
+        if key not in self.graph.derived:
             T_board_world = inverse(self.graph.T_world_board)
-            self.footprints = Footprints(self.graph.fixture_pieces, T_board_world, self.height_m)
-        return self.footprints
+            self.graph.derived[key] = Footprints(
+                self.graph.fixture_pieces, T_board_world, self.height_m
+            )
+        return self.graph.derived[key]  # type: ignore[return-value]
 
     # -- steps ---------------------------------------------------------------------------------
 
