@@ -56,19 +56,19 @@ def lift_for_fingers(
     if reach_m <= 0 or not footprints.items or len(points) < 2:
         return points
     samples, knots = _densified(points, step_m)
-    above_top = clearance_m + footprints.radius_m
-    need, highest = _needed_height(samples, footprints, reach_m, above_top)
     # at the grasp the fingertips close at the cable's bottom: what it rests on is below them
-    bottom = samples[0, 2] - footprints.radius_m + SUPPORT_TOL_M
-    grasp_need, grasp_piece = _needed_height(samples[:1], footprints, reach_m, above_top, bottom)
-    if grasp_need[0] > samples[0, 2] + tol_m:
-        piece_index = int(grasp_piece[0])
+    supports = np.full(len(samples), -np.inf)
+    supports[0] = samples[0, 2] - footprints.radius_m + SUPPORT_TOL_M
+    above_top = clearance_m + footprints.radius_m
+    need, highest = _needed_height(samples, footprints, reach_m, above_top, supports)
+    if need[0] > samples[0, 2] + tol_m:
+        piece_index = int(highest[0])
         piece = footprints.names[piece_index] if footprints.names else f"#{piece_index}"
         raise MotionError(
             f"no gripper can grasp the cable at {np.round(samples[0], 4).tolist()} m (board "
             f"frame): fixture piece {piece!r} lies within the fingers' reach {reach_m * 1e3:.0f} "
             f"mm and above their tips (the held point would have to be "
-            f"{(grasp_need[0] - samples[0, 2]) * 1e3:.1f} mm higher); valid grasps have the "
+            f"{(need[0] - samples[0, 2]) * 1e3:.1f} mm higher); valid grasps have the "
             f"fingers' room clear down to the cable"
         )
     need[0] = min(need[0], samples[0, 2])  # the grasp itself is fine (checked above)
@@ -106,12 +106,13 @@ def _needed_height(
     footprints: Footprints,
     reach_m: float,
     above_top_m: float,
-    supports_below_m: float = -np.inf,
+    supports_below_m: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Lowest held-point height where the fingers clear every piece in reach, per sample.
 
-    Pieces whose top is at or below ``supports_below_m`` do not count (what a grasped cable
-    rests on). Returns the (N,) heights and the (N,) pieces that set them.
+    At sample ``n``, pieces whose top is at or below ``supports_below_m[n]`` do not count (what
+    a grasped cable rests on; ``-inf``: every piece counts). Returns the (N,) heights and the
+    (N,) pieces that set them.
     """
     grown = footprints.grown(reach_m)
     lo, hi = samples[:, :2].min(axis=0), samples[:, :2].max(axis=0)
@@ -123,7 +124,7 @@ def _needed_height(
         planes = grown.planes[near]  # (near, rows, 3)
         values = np.einsum("phd,nd->pnh", planes[:, :, :2], samples[:, :2])
         within = (values + planes[:, None, :, 2]).max(axis=2) <= 0.0  # (near, N)
-        within &= (footprints.heights_m[near, 1] > supports_below_m)[:, None]
+        within &= footprints.heights_m[near, 1][:, None] > supports_below_m[None, :]
         tops = footprints.heights_m[near, 1][:, None] + above_top_m
         heights = np.where(within, tops, -np.inf)
         need, piece = heights.max(axis=0), near[heights.argmax(axis=0)]

@@ -50,7 +50,7 @@ def kept_out_place(
         inverse(graph.T_world_board), graph.outside_point(position_m, keep_out=keep_out)[None]
     )
     candidates = np.vstack([slid, line])
-    out = np.array([keep_out.distance_m(c) >= keep_out.radius_m for c in candidates])
+    out = keep_out.outside(candidates)
     cells = _cells_behind(graph, np.vstack([p[None], candidates]))
     if cells is None:
         return None
@@ -85,7 +85,7 @@ def place_out_of_disk(
     moved stays: the robot stage says why it cannot reach it.
     """
     p_board = transform_points(inverse(graph.T_world_board), place.position_m[None])[0]
-    if keep_out.distance_m(p_board) >= keep_out.radius_m:
+    if keep_out.outside(p_board[None])[0]:
         return place
     if place.vertex != OUTSIDE:
         point = kept_out_cell_place(
@@ -123,7 +123,7 @@ def kept_out_cell_place(
     """
     T_board_world = inverse(graph.T_world_board)
     p = transform_points(T_board_world, np.asarray(position_m, dtype=float)[None])[0]
-    if keep_out.distance_m(p) >= keep_out.radius_m:
+    if keep_out.outside(p[None])[0]:
         return np.asarray(position_m, dtype=float)
     cell = graph.cells[vertex]
     corners = transform_points(T_board_world, cell.vertices_m)

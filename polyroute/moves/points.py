@@ -21,6 +21,7 @@ from polyroute.encoding import Configuration, unit_tangents
 from polyroute.errors import ManipulationError
 from polyroute.graph import KeepOut, SpatialGraph
 from polyroute.lazy import lazy_module
+from polyroute.motion.fingers import SUPPORT_TOL_M
 from polyroute.transforms import inverse, transform_points
 
 #: Clearance to the fixtures a pick point should have so that open fingers fit around it [m].
@@ -185,9 +186,9 @@ def _column(equations: np.ndarray) -> np.ndarray:
 _FLAT_NORMAL_Z = 1e-6
 
 #: Pieces whose top is more than this below a point do not count for its clearance: the
-#: cable's radius (the fingertips close at its bottom, above what it rests on) less the 1 mm
-#: the fingers allow a support (:data:`polyroute.motion.fingers.SUPPORT_TOL_M`) [m].
-_TOP_BELOW_M = 0.003 - 0.001
+#: cable's radius (3 mm; the fingertips close at its bottom, above what it rests on) less the
+#: tolerance the fingers allow a support (:data:`polyroute.motion.fingers.SUPPORT_TOL_M`) [m].
+_TOP_BELOW_M = 0.003 - SUPPORT_TOL_M
 
 
 def fixture_clearance_m(graph: SpatialGraph, points_m: np.ndarray) -> np.ndarray:
@@ -297,6 +298,8 @@ class Graspable:
 
 #: How far along the cable from an end a grasp of that end may lie (room for the fingers) [m].
 END_REACH_M = 0.03
+#: Without room that close, how far in a grasp of an end may lie, as a part of the cable.
+END_FAR_FRACTION = 0.25
 
 
 def end_grasp(
@@ -311,13 +314,13 @@ def end_grasp(
 
     The graspable sample (:class:`Graspable`, out of ``keep_out``) nearest the end within
     ``reach_m`` of arc length that has room for open fingers (:data:`GRIPPER_ROOM_M`); else the
-    one nearest the end with room within a quarter of the cable (an end under a deck, hard by a
-    post or over the robot's base is pulled from further in); else the one within ``reach_m``
-    with the most room, else the nearest graspable sample.
+    one nearest the end with room within :data:`END_FAR_FRACTION` of the cable (an end under
+    a deck, hard by a post or over the robot's base is pulled from further in); else the one
+    within ``reach_m`` with the most room, else the nearest graspable sample.
     """
     grasp = Graspable(config, graph, keep_out)
     arc, n = config.arc_length_m, len(config.samples_m)
-    far_m = max(reach_m, 0.25 * float(arc[-1]))
+    far_m = max(reach_m, END_FAR_FRACTION * float(arc[-1]))
     if end == "head":
         target = 0
         lo, hi = 0, int(np.searchsorted(arc, arc[0] + reach_m, side="right"))

@@ -34,7 +34,7 @@ from polyroute.robot.model import RobotModel
 from polyroute.robot.planner import Failure, StepPlanner
 from polyroute.robot.records import MotionOptions, RobotPlan, StepMotion, Waypoint
 from polyroute.robot.timing import time_plan
-from polyroute.transforms import inverse
+from polyroute.transforms import inverse, transform_points
 
 
 class MotionFollower:
@@ -78,7 +78,8 @@ class MotionFollower:
         self.planner = StepPlanner(robot, world, options, self.safe_z_m)
         self.radius_m = float(getattr(scene, "cable_radius_m", 0.003))
         named = [p if isinstance(p, tuple) else (f"piece {k}", p) for k, p in enumerate(pieces)]
-        self.footprints = Footprints(named, inverse(board.T_world_board), self.radius_m)
+        self.T_board_world = inverse(board.T_world_board)
+        self.footprints = Footprints(named, self.T_board_world, self.radius_m)
         q_face = facing(robot, board.T_world_board[:3, 3])
         q_prev = q_face if q_start is None else robot.check_q(q_start)
         report = world.clearance(q_prev)
@@ -145,9 +146,8 @@ class MotionFollower:
     ) -> tuple[StepMotion, GripperMotion]:
         o = self.options
         top = self.board.top_z_m
-        T_board_world = inverse(self.board.T_world_board)
-        rests_on = self.footprints.support_top(T_board_world[:3, :3] @ motion.grasp_m
-                                               + T_board_world[:3, 3])  # fmt: skip
+        grasp_board = transform_points(self.T_board_world, motion.grasp_m[None])[0]
+        rests_on = self.footprints.support_top(grasp_board)
         tcp_grasp = grasp_point(motion.grasp_m, board_top_z_m=top + rests_on,
                                 cable_radius_m=self.radius_m,
                                 board_clearance_m=o.grasp_board_clearance_m)  # fmt: skip
